@@ -1,0 +1,7 @@
+"""``python -m simulator``: the same as ``rovalloc sim``."""
+
+import sys
+
+from simulator.cli import main
+
+sys.exit(main())

@@ -1,0 +1,155 @@
+"""One simulated vehicle: held channel commands → thrusters → body wrench → 6-DOF motion.
+
+This is the deterministic core, free of I/O and clocks: :meth:`Simulation.advance` moves the
+simulation time on by whole integration steps, and the same calls in the same order always
+give bit-identical states. The MAVLink side (:mod:`simulator.autopilot`) decides when to call it.
+
+Per step of ``dt_s``: the PWM applied to each thruster is its channel's live command, or
+neutral when the channel is unset, timed out or the vehicle is disarmed; the thruster lag
+advances with that PWM held; the body moves one RK4 step under ``tau = B f``.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from simulator.commands import ChannelCommands
+from simulator.config import SimConfig
+from simulator.dynamics import SixDofModel, rotation_matrix_q
+from simulator.thrusters import ThrusterBank
+
+__all__ = ["SimState", "Simulation", "wrap_pi"]
+
+_log = logging.getLogger(__name__)
+
+Vector = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class SimState:
+    """A snapshot of the simulation (arrays are copies)."""
+
+    time_s: float
+    eta: Vector  # [x y z (m, NED), phi theta psi (rad)]
+    nu: Vector  # [u v w (m/s), p q r (rad/s)], body
+    thrust_n: Vector  # per thruster, lagged
+    tau_b: Vector  # B @ thrust_n, [X Y Z K M N]
+    pwm_us: Vector  # PWM applied per thruster
+    armed: bool
+
+    @property
+    def depth_m(self) -> float:
+        """Depth of CO (m, positive down)."""
+        return float(self.eta[2])
+
+    @property
+    def heading_deg(self) -> float:
+        """Heading in [0, 360) degrees."""
+        heading = math.degrees(self.eta[5]) % 360.0
+        return 0.0 if heading >= 360.0 else heading  # -1e-17 % 360 rounds to 360.0
+
+    @property
+    def speed_m_s(self) -> float:
+        """Magnitude of the body linear velocity (m/s)."""
+        return float(np.linalg.norm(self.nu[:3]))
+
+
+def wrap_pi(angle_rad: float) -> float:
+    """Angle wrapped into (-pi, pi]."""
+    wrapped = math.remainder(angle_rad, 2.0 * math.pi)
+    return math.pi if wrapped == -math.pi else wrapped
+
+
+class Simulation:
+    """The vehicle of one :class:`SimConfig`, its thrusters and the channel commands it holds."""
+
+    def __init__(self, config: SimConfig, *, armed: bool = True,
+                 override_timeout_s: float | None = None) -> None:
+        self.config = config
+        self.model = SixDofModel(config.body)
+        self.thrusters = ThrusterBank(
+            config.vehicle, config.thrusters.time_constant_s, config.supply_voltage_v
+        )
+        timeout_s = config.timing.override_timeout_s if override_timeout_s is None else (
+            override_timeout_s)
+        self.commands = ChannelCommands(timeout_s)
+        self.dt_s = config.timing.dt_s
+        self.armed = armed
+        self._steps = 0
+        ini = config.initial
+        eta0 = np.array(
+            [*ini.position_ned_m, *(math.radians(a) for a in ini.attitude_deg)], dtype=np.float64
+        )
+        # integrated state [p_n, q, nu]; eta (Euler) is derived from it for output
+        self._x: Vector = self.model.state_from(eta0, np.zeros(6, dtype=np.float64))
+        self._pwm_us: Vector = self.thrusters.neutral_pwm_us()
+
+    @property
+    def eta(self) -> Vector:
+        """[x y z (m, NED), phi theta psi (rad)] (a new array)."""
+        return self.model.eta_nu_of(self._x)[0]
+
+    @property
+    def nu(self) -> Vector:
+        """[u v w (m/s), p q r (rad/s)], body (a new array)."""
+        return self._x[7:].copy()
+
+    @property
+    def time_s(self) -> float:
+        """Simulation time (s): integration steps taken × dt, exact and drift-free."""
+        return self._steps * self.dt_s
+
+    def applied_pwm_us(self) -> Vector:
+        """The PWM each thruster gets now (µs): its live command, else neutral."""
+        neutral = float(self.config.vehicle.pwm_neutral_us)
+        if not self.armed:
+            return self.thrusters.neutral_pwm_us()
+        now = self.time_s
+        out = np.empty(self.thrusters.n, dtype=np.float64)
+        for i, channel in enumerate(self.thrusters.channels):
+            pwm = self.commands.get(channel, now)
+            out[i] = neutral if pwm is None else pwm
+        return out
+
+    def channel_output_us(self, channel: int) -> int:
+        """What an output channel shows (µs) for SERVO_OUTPUT_RAW; 0 when nothing drives it."""
+        if channel in self.thrusters.channels:
+            return round(float(self._pwm_us[self.thrusters.channels.index(channel)]))
+        pwm = self.commands.get(channel, self.time_s)
+        return 0 if pwm is None else round(pwm)
+
+    def advance(self, n_steps: int) -> None:
+        """Integrate ``n_steps`` fixed steps of ``dt_s``."""
+        for _ in range(n_steps):
+            self._pwm_us = self.applied_pwm_us()
+            tau = self.thrusters.wrench
+            x = self.model.step_state_rk4(self._x, tau, self.dt_s)
+            if not np.all(np.isfinite(x)):
+                # cannot happen with validated parameters and bounded thrust; never publish NaN
+                _log.error("sim: non-finite state at t=%.3f s; vehicle stopped", self.time_s)
+                x = self._x.copy()
+                x[7:] = 0.0
+            self._x = x
+            self.thrusters.step(self._pwm_us, self.dt_s)
+            self._steps += 1
+
+    def state(self) -> SimState:
+        """A snapshot of the current state."""
+        return SimState(
+            time_s=self.time_s,
+            eta=self.eta,
+            nu=self.nu,
+            thrust_n=self.thrusters.thrust_n,
+            tau_b=self.thrusters.wrench,
+            pwm_us=self._pwm_us.copy(),
+            armed=self.armed,
+        )
+
+    def ned_velocity_m_s(self) -> Vector:
+        """Velocity of CO in NED (m/s)."""
+        return np.asarray(rotation_matrix_q(self._x[3:7]) @ self._x[7:10], dtype=np.float64)

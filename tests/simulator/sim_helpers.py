@@ -1,0 +1,74 @@
+"""Real-socket helpers for the simulator tests: a plain UDP peer speaking pymavlink.
+
+A uniquely named module (not conftest) so that imports cannot pick up another directory's
+helpers.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import socket
+from collections.abc import Callable
+from typing import Any
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+from mavlink_bridge import Peer
+
+
+class GcsPeer:
+    """A UDP socket on 127.0.0.1 with a pymavlink encoder and parser; keeps what it received."""
+
+    def __init__(self, target: Peer, src_system: int = 255, src_component: int = 190) -> None:
+        self.target = target
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.setblocking(False)
+        self.mav = mavlink2.MAVLink(None, srcSystem=src_system, srcComponent=src_component)
+        self.parser = mavlink2.MAVLink(None)
+        self.parser.robust_parsing = True
+        self.received: list[Any] = []
+        self._cursor: dict[str, int] = {}  # per message type: index after the last consumed
+
+    def send(self, msg: Any) -> None:
+        """Encode with our ids and send to the simulator."""
+        frame: bytes = msg.pack(self.mav)
+        self.mav.seq = (self.mav.seq + 1) % 256
+        self.sock.sendto(frame, self.target)
+
+    def send_raw(self, data: bytes) -> None:
+        self.sock.sendto(data, self.target)
+
+    def hello(self) -> None:
+        """A GCS heartbeat, so that the simulator (udpin) learns our address."""
+        self.send(mavlink2.MAVLink_heartbeat_message(
+            mavlink2.MAV_TYPE_GCS, mavlink2.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
+
+    async def _receive_one(self, timeout_s: float) -> None:
+        loop = asyncio.get_running_loop()
+        data, _ = await asyncio.wait_for(loop.sock_recvfrom(self.sock, 65536), timeout_s)
+        for msg in self.parser.parse_buffer(data) or []:
+            if not isinstance(msg, mavlink2.MAVLink_bad_data):
+                self.received.append(msg)
+
+    async def wait_for(
+        self, kind: str, pred: Callable[[Any], bool] = lambda m: True, timeout_s: float = 5.0
+    ) -> Any:
+        """The next message of type ``kind`` satisfying ``pred``, after the last one consumed.
+
+        Each type has its own cursor: waiting for one type never skips messages of another.
+        """
+        async with asyncio.timeout(timeout_s):
+            while True:
+                i = self._cursor.get(kind, 0)
+                while i < len(self.received):
+                    msg = self.received[i]
+                    i += 1
+                    if msg.get_type() == kind and pred(msg):
+                        self._cursor[kind] = i
+                        return msg
+                self._cursor[kind] = i
+                await self._receive_one(timeout_s)
+
+    def close(self) -> None:
+        self.sock.close()
