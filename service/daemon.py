@@ -1,0 +1,387 @@
+"""The daemon's main loop: pilot input → allocation → autopilot, plus the side loops around it.
+
+Hot path (synchronous, in the GCS endpoint's on_message callback; no awaits, no logging):
+route → `ThrustControl.on_manual_control` (pilot mapping → allocate → send). The output loop
+resends the command in force at `OUT_RATE_HZ` so the autopilot's override timeout never
+lapses, and enforces the pilot-input failsafe. Arming commands, parameters and forwarding
+between the links are handled here too.
+
+Tasks (one `asyncio.TaskGroup`, named): ``output`` (refresh, failsafe, systemd watchdog),
+``heartbeat`` (1 Hz), ``telemetry`` (≤ 10 Hz), ``status`` (status file 1 Hz, counters log),
+``rebuild`` (new Allocator off the hot path after a parameter change, swapped in atomically),
+``mqtt`` (when enabled), ``stop`` (waits for SIGTERM/SIGINT).
+
+Shutdown order, on every exit path: stop taking input → command neutral → say goodbye
+(systemd STOPPING=1, STATUSTEXT, MQTT goodbye as its task ends) → close transports. A crash of
+any task commands neutral at once, then the group unwinds and the exception propagates.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import logging
+import os
+import signal
+import time
+from collections.abc import Awaitable, Callable
+from pathlib import Path
+from typing import Any
+
+from allocator import Vehicle
+from mavlink_bridge import MavlinkEndpoint, Router, SigningConfig, command_ack, mavlink2, statustext
+from mavlink_bridge.ratelimit import RateLimitedLog
+from service.config import ServiceConfig
+from service.control import FailsafeEvent, ThrustControl
+from service.errors import ServiceError
+from service.notify import SdNotifier
+from service.param_protocol import ParamProtocol
+from service.params import ParameterRegistry
+from service.status import write_status_file
+from service.telemetry import heartbeat_message, telemetry_messages
+
+__all__ = ["Daemon"]
+
+_log = logging.getLogger(__name__)
+_ARM_DISARM = mavlink2.MAV_CMD_COMPONENT_ARM_DISARM
+_NEUTRAL_REPEATS = 3  # on the way out: UDP may drop one frame
+_GOODBYE_TIMEOUT_S = 3.0
+
+
+class _StopRequested(Exception):
+    """Raised inside the task group to end it after a stop signal."""
+
+
+class Daemon:
+    """One running thrust allocator; `await run()` until SIGTERM/SIGINT or `request_stop()`."""
+
+    def __init__(
+        self,
+        config: ServiceConfig,
+        vehicle: Vehicle,
+        registry: ParameterRegistry,
+        *,
+        signing: SigningConfig | None = None,
+        notifier: SdNotifier | None = None,
+    ) -> None:
+        """Build everything that needs no I/O (the first Allocator included).
+
+        Raises:
+            ConfigError: the config and vehicle do not fit (channels, MQTT credentials).
+        """
+        self.config = config
+        self.vehicle = vehicle
+        self.registry = registry
+        self.signing = signing
+        self.notifier = notifier or SdNotifier()
+        self.control = ThrustControl(config, vehicle, registry)
+        self.system_id = config.identity.system_id
+        self.component_id = config.identity.component_id
+        self._router = Router(system_id=self.system_id, component_id=self.component_id)
+        self.params = ParamProtocol(
+            registry, system_id=self.system_id, component_id=self.component_id
+        )
+        self.gcs: MavlinkEndpoint | None = None
+        self.autopilot: MavlinkEndpoint | None = None
+        self._accepting = False
+        self._stopping = False
+        self._stop = asyncio.Event()
+        self._started_s = time.monotonic()
+        self._rl = RateLimitedLog(_log, 10.0)
+        self._mqtt_stop = asyncio.Event()
+        self._mqtt = self._make_mqtt_link()  # raises ConfigError (password, TLS) before start
+        self._mqtt_task: asyncio.Task[None] | None = None
+
+    # ------------------------------------------------------------------ input
+
+    def _on_gcs(self, msg: Any, peer: Any, endpoint: MavlinkEndpoint) -> None:
+        if not self._accepting:
+            return
+        for_us = self._router.route(msg, endpoint, self.autopilot)
+        mtype = msg.get_type()
+        if mtype == "MANUAL_CONTROL":
+            self.control.on_manual_control(msg, endpoint)
+        elif not for_us:
+            return
+        elif mtype == "COMMAND_LONG":
+            self._on_command(msg)
+        elif mtype.startswith("PARAM_"):
+            self.params.handle(msg)
+
+    def _on_autopilot(self, msg: Any, peer: Any, endpoint: MavlinkEndpoint) -> None:
+        if not self._accepting:
+            return
+        for_us = self._router.route(msg, endpoint, self.gcs)
+        mtype = msg.get_type()
+        if mtype == "COMMAND_ACK" and for_us:
+            self.control.output.on_command_ack(msg)
+        elif mtype == "HEARTBEAT" and self.config.arming.follow_autopilot:
+            links = self.config.links
+            if (msg.get_srcSystem(), msg.get_srcComponent()) == (
+                links.autopilot_system_id,
+                links.autopilot_component_id,
+            ):
+                armed = bool(msg.base_mode & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED)
+                if self.control.arming.follow(armed):
+                    self._armed_changed("autopilot")
+
+    def _on_command(self, msg: Any) -> None:
+        if msg.target_component != self.component_id:
+            return  # broadcast commands are the autopilot's business (the router forwarded it)
+        src = (msg.get_srcSystem(), msg.get_srcComponent())
+        if msg.command == _ARM_DISARM:
+            self.control.counters.arm_commands += 1
+            if self.control.arming.command(msg.param1 >= 0.5):
+                self._armed_changed(f"command from {src[0]}/{src[1]}")
+            result = mavlink2.MAV_RESULT_ACCEPTED
+        else:
+            self.control.counters.unsupported_commands += 1
+            result = mavlink2.MAV_RESULT_UNSUPPORTED
+        if self.gcs is not None:
+            self.gcs.send(
+                command_ack(msg.command, result, target_system=src[0], target_component=src[1])
+            )
+
+    def _armed_changed(self, why: str) -> None:
+        state = "armed" if self.control.arming.armed else "disarmed"
+        _log.info("%s (%s)", state, why)
+        self._say(f"Thrust allocator {state}", mavlink2.MAV_SEVERITY_INFO)
+        # arming never replays an old demand: thrust starts with the next pilot input
+        self.control.neutral_now()
+
+    def _say(self, text: str, severity: int) -> None:
+        if self.gcs is not None:
+            for msg in statustext(text, severity):
+                self.gcs.send(msg)
+
+    # ------------------------------------------------------------------ loops
+
+    async def _output_loop(self) -> None:
+        control = self.control
+        while True:
+            now = time.monotonic()
+            event = control.tick(now)
+            if event == FailsafeEvent.LOST:
+                _log.warning("pilot input lost for %.2f s: neutral thrust", control.timeout_s)
+                self._say("Pilot input lost: thrusters neutral", mavlink2.MAV_SEVERITY_CRITICAL)
+            elif event == FailsafeEvent.RESUMED:
+                _log.info("pilot input resumed")
+            self.notifier.watchdog_due(now)
+            await asyncio.sleep(control.period_s)
+
+    async def _heartbeat_loop(self) -> None:
+        while True:
+            msg = heartbeat_message(armed=self.control.arming.armed, failsafe=self.control.failsafe)
+            for endpoint in (self.gcs, self.autopilot):
+                if endpoint is not None:
+                    endpoint.send(msg)
+            await asyncio.sleep(1.0)
+
+    async def _telemetry_loop(self) -> None:
+        period_s = 1.0 / self.config.telemetry.rate_hz
+        while True:
+            await asyncio.sleep(period_s)
+            if self.gcs is not None and self.gcs.peers:
+                for msg in telemetry_messages(self.control.command):
+                    self.gcs.send(msg)
+
+    async def _status_loop(self) -> None:
+        log_every_s = self.config.telemetry.counters_log_s
+        next_log_s = time.monotonic() + log_every_s
+        while True:
+            await asyncio.sleep(1.0)
+            self._write_status()
+            if time.monotonic() >= next_log_s:
+                next_log_s += log_every_s
+                self._log_counters()
+
+    async def _rebuild_loop(self) -> None:
+        await self.control.rebuild_loop(lambda text: self._say(text, mavlink2.MAV_SEVERITY_ERROR))
+
+    async def _stop_waiter(self) -> None:
+        await self._stop.wait()
+        self._begin_shutdown()
+        self._mqtt_stop.set()
+        if self._mqtt_task is not None:
+            # let the MQTT link publish its goodbye before the group is cancelled
+            await asyncio.wait({self._mqtt_task}, timeout=_GOODBYE_TIMEOUT_S)
+        raise _StopRequested
+
+    # ------------------------------------------------------------------ status
+
+    def status(self) -> dict[str, Any]:
+        """The state written to the status file (see `service.status`)."""
+        links: dict[str, Any] = {}
+        for endpoint in (self.gcs, self.autopilot):
+            if endpoint is not None and not endpoint.closed:
+                links[endpoint.name] = {
+                    "local_address": list(endpoint.local_address),
+                    "peers": len(endpoint.peers),
+                    **endpoint.counters.as_dict(),
+                }
+        control = self.control
+        cmd = control.command
+        spec = control.spec
+        return {
+            "pid": os.getpid(),
+            "time_unix": time.time(),
+            "uptime_s": time.monotonic() - self._started_s,
+            "armed": self.control.arming.armed,
+            "failsafe": control.failsafe,
+            "stopping": self._stopping,
+            "output_mode": self.config.output.mode.value,
+            "links": links,
+            "daemon": self.control.counters.as_dict(),
+            "pilot": control.pilot.counters.as_dict(),
+            "output": control.output.counters.as_dict(),
+            "params": self.params.counters.as_dict(),
+            "allocator": {
+                "feasibility": spec.feasibility.value,
+                "distribution": spec.distribution.value,
+                "supply_voltage_v": spec.supply_voltage_v,
+                "enabled": list(spec.enabled),
+            },
+            "command": {
+                "thrust_n": [float(v) for v in cmd.thrust_n],
+                "pwm_us": [int(v) for v in cmd.pwm_us],
+                "command_norm": [float(v) for v in cmd.command_norm],
+                "scale": float(cmd.scale),
+                "feasible": bool(cmd.feasible),
+            },
+        }
+
+    def telemetry(self) -> dict[str, Any]:
+        """A telemetry snapshot for MQTT: state, counters and the current allocation."""
+        data = self.status()
+        data["allocation"] = self.control.command.to_json_dict()
+        return data
+
+    def _write_status(self) -> None:
+        path: Path | None = self.config.telemetry.status_file
+        if path is None:
+            return
+        try:
+            write_status_file(path, self.status())
+        except (OSError, ValueError) as exc:
+            self._rl.log(logging.WARNING, "status", "cannot write status file %s: %s", path, exc)
+
+    def _log_counters(self) -> None:
+        status = self.status()
+        keys = ("links", "daemon", "pilot", "output", "params")
+        _log.info("counters %s", json.dumps({k: status[k] for k in keys}, separators=(",", ":")))
+
+    # ------------------------------------------------------------------ lifecycle
+
+    def request_stop(self) -> None:
+        """Ask `run()` to shut down (what SIGTERM/SIGINT do)."""
+        self._stop.set()
+
+    def _begin_shutdown(self) -> None:
+        """Stop taking input, command neutral, tell systemd and the pilot (idempotent)."""
+        self._accepting = False
+        for _ in range(_NEUTRAL_REPEATS):
+            self.control.neutral_now()
+        if not self._stopping:
+            self._stopping = True
+            self.notifier.stopping()
+            self._say("Thrust allocator stopping: thrusters neutral", mavlink2.MAV_SEVERITY_NOTICE)
+
+    async def _guard(self, name: str, coro: Callable[[], Awaitable[None]]) -> None:
+        try:
+            await coro()
+        except (asyncio.CancelledError, _StopRequested):
+            raise
+        except BaseException:
+            _log.exception("task %s crashed: neutral thrust, shutting down", name)
+            self._begin_shutdown()
+            raise
+
+    def _tasks(self) -> dict[str, Callable[[], Awaitable[None]]]:
+        tasks: dict[str, Callable[[], Awaitable[None]]] = {
+            "output": self._output_loop,
+            "heartbeat": self._heartbeat_loop,
+            "telemetry": self._telemetry_loop,
+            "status": self._status_loop,
+            "rebuild": self._rebuild_loop,
+            "stop": self._stop_waiter,
+        }
+        if self._mqtt is not None:
+            link = self._mqtt
+            tasks["mqtt"] = lambda: link.run(self._mqtt_stop)
+        return tasks
+
+    def _make_mqtt_link(self) -> Any:
+        cfg = self.config.mqtt
+        if cfg is None or not getattr(cfg, "enabled", False):
+            return None
+        # aiomqtt is imported only when MQTT is enabled: the daemon must start fast
+        from service.mqtt import MqttLink
+
+        return MqttLink(cfg, self.registry, self.telemetry, self.vehicle.name)
+
+    async def _open_links(self) -> None:
+        links = self.config.links
+        common: dict[str, Any] = {
+            "source_system": self.system_id,
+            "source_component": self.component_id,
+            "signing": self.signing,
+        }
+        self.gcs = await MavlinkEndpoint.open(
+            links.gcs, name="gcs", on_message=self._on_gcs, **common
+        )
+        self.autopilot = await MavlinkEndpoint.open(
+            links.autopilot, name="autopilot", on_message=self._on_autopilot, **common
+        )
+        self.control.autopilot = self.autopilot
+        self.params.attach(self.gcs)
+
+    async def run(self) -> None:
+        """Open the links, serve until stopped; always ends in neutral with links closed.
+
+        Raises:
+            ServiceError: a link cannot be opened.
+            BaseException: whatever crashed a task (after neutral was commanded).
+        """
+        loop = asyncio.get_running_loop()
+        signals = (signal.SIGTERM, signal.SIGINT)
+        for sig in signals:
+            loop.add_signal_handler(sig, self._stop.set)
+        try:
+            try:
+                await self._open_links()
+            except Exception as exc:
+                raise ServiceError(f"cannot open MAVLink links: {exc}") from exc
+            self._accepting = True
+            self.control.start_clock()
+            self._write_status()
+            self.notifier.ready(f"gcs {self.config.links.gcs}, {self.control.output.mode.value}")
+            assert self.gcs is not None
+            _log.info(
+                "ready: gcs %s (bound %s:%d), autopilot %s, output %s at %.0f Hz, %s",
+                self.config.links.gcs,
+                *self.gcs.local_address,
+                self.config.links.autopilot,
+                self.control.output.mode.value,
+                1.0 / self.control.period_s,
+                "armed" if self.control.arming.armed else "disarmed",
+            )
+            try:
+                async with asyncio.TaskGroup() as group:
+                    for name, coro in self._tasks().items():
+                        task = group.create_task(self._guard(name, coro), name=name)
+                        if name == "mqtt":
+                            self._mqtt_task = task
+            except* _StopRequested:
+                _log.info("stop requested")
+        finally:
+            for sig in signals:
+                loop.remove_signal_handler(sig)
+            self._begin_shutdown()
+            self.params.close()
+            self._write_status()
+            self._log_counters()
+            for endpoint in (self.gcs, self.autopilot):
+                if endpoint is not None:
+                    endpoint.close()
+            self.notifier.close()
+            _log.info("stopped")

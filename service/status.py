@@ -1,0 +1,57 @@
+"""Observable daemon state: its own counters and the `--status-file` JSON.
+
+The status file is rewritten every second (temp file + rename, so a reader never sees half a
+file) and once more on exit. Its top-level keys:
+
+``pid``, ``time_unix``, ``uptime_s``, ``armed``, ``failsafe``, ``output_mode``, ``stopping``;
+``links.gcs`` / ``links.autopilot``: ``local_address`` [host, port], ``peers`` and the link's
+`LinkCounters` (datagrams, received, bad_frames, rejected_sender, rejected_signature, sent,
+send_errors, forwarded, handler_errors, evicted_peers); ``daemon``: `DaemonCounters`;
+``pilot``, ``output``, ``params``: the counters of those parts; ``allocator``: the modes in
+force; ``command``: the command now sent (thrust_n, pwm_us, command_norm, scale, feasible).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import tempfile
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+__all__ = ["DaemonCounters", "write_status_file"]
+
+
+@dataclass
+class DaemonCounters:
+    """Events of the daemon's own logic (plain ints, bumped on the hot path)."""
+
+    manual_control: int = 0  # MANUAL_CONTROL accepted
+    manual_wrong_target: int = 0  # MANUAL_CONTROL for another system
+    manual_wrong_sender: int = 0  # MANUAL_CONTROL from a system not in gcs_system_ids
+    allocation_errors: int = 0  # allocate() raised: neutral sent instead
+    failsafe_events: int = 0  # pilot-input failsafe entered
+    arm_commands: int = 0
+    unsupported_commands: int = 0  # COMMAND_LONG to us that we do not implement
+    rebuilds: int = 0  # allocator rebuilt after a parameter change
+    rebuild_failures: int = 0
+
+    def as_dict(self) -> dict[str, int]:
+        """A JSON-ready snapshot."""
+        return asdict(self)
+
+
+def write_status_file(path: Path, status: dict[str, Any]) -> None:
+    """Atomically replace `path` with `status` as JSON (raises OSError on failure)."""
+    text = json.dumps(status, separators=(",", ":"), allow_nan=False, default=float)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise

@@ -1,0 +1,241 @@
+"""The daemon's tunable parameters (MAVLink component 191, MQTT) and how each one applies live.
+
+All values are REAL32; enums are encoded as whole numbers:
+
+================  =========================================  =================================
+id                meaning                                    values / unit
+================  =========================================  =================================
+ALLOC_FEAS        stage-1 feasibility                        0 = none, 1 = garus, 2 = exact
+ALLOC_DIST        stage-2 distribution                       0 = pinv, 1 = min_norm
+SCALE_X..SCALE_N  per-DOF fraction of the full-stick wrench  0..1 (X Y Z K M N)
+PILOT_DZ          stick deadzone                             0..0.5 of full stick
+PILOT_EXPO        stick expo                                 0 (linear)..1 (cubic)
+FS_TIMEOUT        pilot-input failsafe timeout               0.1..10 s
+SUPPLY_V          supply voltage for the thruster curve      10..20 V
+OUT_RATE_HZ       output refresh rate                        1..200 Hz
+THRn_FMAX         thruster n upper thrust bound              1..100 N (n = 1..thrusters)
+THRn_FMIN         thruster n lower (reverse) thrust bound    -100..-1 N
+THRn_ENABLE       thruster n in the allocation               0 = removed (fault), 1 = used
+================  =========================================  =================================
+
+Pilot and timing parameters apply at once; the allocation ones (`Effect.ALLOCATOR`) need a new
+`Allocator`, which the daemon builds off the hot path (`build_allocator` in a worker thread)
+and swaps in atomically. The validator refuses a change that would leave a subsystem with no
+thruster at all.
+"""
+
+from __future__ import annotations
+
+import enum
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+from allocator import Allocator, Distribution, Feasibility, Vehicle
+from service.config import ServiceConfig
+from service.params import ParamSpec, Validator
+from service.pilot import PilotMapper
+
+__all__ = [
+    "DISTRIBUTION_CODES",
+    "FEASIBILITY_CODES",
+    "SCALE_NAMES",
+    "AllocatorSpec",
+    "Effect",
+    "allocator_spec",
+    "apply_pilot",
+    "build_allocator",
+    "build_specs",
+    "effect_of",
+    "make_validator",
+    "spec_values",
+]
+
+FEASIBILITY_CODES: dict[int, Feasibility] = {
+    0: Feasibility.NONE,
+    1: Feasibility.GARUS,
+    2: Feasibility.EXACT,
+}
+DISTRIBUTION_CODES: dict[int, Distribution] = {
+    0: Distribution.PSEUDO_INVERSE,
+    1: Distribution.MIN_NORM,
+}
+SCALE_NAMES = ("SCALE_X", "SCALE_Y", "SCALE_Z", "SCALE_K", "SCALE_M", "SCALE_N")
+_THRUST_LIMIT_N = 100.0  # above a T200's 65.9 N at 20 V (bluerov2-t200.md §1.3), room for others
+_ON_OFF = {0: "off", 1: "on"}
+
+
+class Effect(enum.Enum):
+    """What a parameter change touches."""
+
+    PILOT = "pilot"  # stick mapping: applied to the PilotMapper at once
+    FAILSAFE = "failsafe"  # failsafe timeout: read by the output loop
+    OUTPUT_RATE = "output_rate"  # output refresh period
+    ALLOCATOR = "allocator"  # needs a new Allocator
+
+
+def _code_of(table: Mapping[int, object], member: object) -> int:
+    return next(code for code, m in table.items() if m is member)
+
+
+def build_specs(config: ServiceConfig, vehicle: Vehicle) -> list[ParamSpec]:
+    """The parameter specs for this config and vehicle; defaults come from both files."""
+    specs = [
+        ParamSpec(
+            "ALLOC_FEAS",
+            _code_of(FEASIBILITY_CODES, config.allocation.feasibility),
+            0,
+            2,
+            "Stage-1 feasibility: 0 none, 1 garus (octahedron), 2 exact (attainable set)",
+            choices={c: f.value for c, f in FEASIBILITY_CODES.items()},
+        ),
+        ParamSpec(
+            "ALLOC_DIST",
+            _code_of(DISTRIBUTION_CODES, config.allocation.distribution),
+            0,
+            1,
+            "Stage-2 distribution: 0 pseudo-inverse, 1 minimum norm inside the bounds",
+            choices={c: d.value for c, d in DISTRIBUTION_CODES.items()},
+        ),
+    ]
+    for name, dof in zip(SCALE_NAMES, "XYZKMN", strict=True):
+        specs.append(ParamSpec(name, 1.0, 0.0, 1.0, f"Fraction of the full-stick {dof} demand"))
+    specs += [
+        ParamSpec("PILOT_DZ", config.pilot.deadzone, 0.0, 0.5, "Stick deadzone, fraction"),
+        ParamSpec("PILOT_EXPO", config.pilot.expo, 0.0, 1.0, "Stick expo: 0 linear, 1 cubic"),
+        ParamSpec(
+            "FS_TIMEOUT",
+            min(max(config.failsafe.timeout_s, 0.1), 10.0),
+            0.1,
+            10.0,
+            "Pilot-input failsafe timeout, s",
+        ),
+        ParamSpec(
+            "SUPPLY_V",
+            min(max(vehicle.supply_voltage_v, 10.0), 20.0),
+            10.0,
+            20.0,
+            "Supply voltage for the thruster curve, V",
+        ),
+        ParamSpec("OUT_RATE_HZ", config.output.rate_hz, 1.0, 200.0, "Output refresh rate, Hz"),
+    ]
+    for i, thruster in enumerate(vehicle.thrusters, start=1):
+        f_max = float(thruster.f_max_n)
+        f_min = float(thruster.f_min_n)
+        specs += [
+            ParamSpec(
+                f"THR{i}_FMAX",
+                f_max,
+                1.0,
+                max(_THRUST_LIMIT_N, f_max),
+                f"Thruster {i} ({thruster.name}) upper thrust bound, N",
+            ),
+            ParamSpec(
+                f"THR{i}_FMIN",
+                f_min,
+                min(-_THRUST_LIMIT_N, f_min),
+                -1.0,
+                f"Thruster {i} ({thruster.name}) lower (reverse) thrust bound, N",
+            ),
+            ParamSpec(
+                f"THR{i}_ENABLE",
+                1,
+                0,
+                1,
+                f"Thruster {i} ({thruster.name}) used by the allocation (0 removes it)",
+                choices=_ON_OFF,
+            ),
+        ]
+    return specs
+
+
+def effect_of(name: str) -> Effect:
+    """Which part of the daemon a change of `name` touches."""
+    if name in SCALE_NAMES or name in ("PILOT_DZ", "PILOT_EXPO"):
+        return Effect.PILOT
+    if name == "FS_TIMEOUT":
+        return Effect.FAILSAFE
+    if name == "OUT_RATE_HZ":
+        return Effect.OUTPUT_RATE
+    return Effect.ALLOCATOR
+
+
+def apply_pilot(mapper: PilotMapper, values: Mapping[str, float]) -> None:
+    """Copy the pilot parameters from `values` into the live mapper."""
+    for dof, name in enumerate(SCALE_NAMES):
+        mapper.set_scale(dof, values[name])
+    mapper.deadzone = values["PILOT_DZ"]
+    mapper.expo = values["PILOT_EXPO"]
+
+
+@dataclass(frozen=True)
+class AllocatorSpec:
+    """Everything a new Allocator is built from (compare two to know whether to rebuild)."""
+
+    feasibility: Feasibility
+    distribution: Distribution
+    supply_voltage_v: float
+    enabled: tuple[bool, ...]
+    f_min_n: tuple[float, ...]
+    f_max_n: tuple[float, ...]
+
+
+def allocator_spec(values: Mapping[str, float], n_thrusters: int) -> AllocatorSpec:
+    """The allocator settings held in a parameter set."""
+    idx = range(1, n_thrusters + 1)
+    return AllocatorSpec(
+        feasibility=FEASIBILITY_CODES[int(values["ALLOC_FEAS"])],
+        distribution=DISTRIBUTION_CODES[int(values["ALLOC_DIST"])],
+        supply_voltage_v=values["SUPPLY_V"],
+        enabled=tuple(values[f"THR{i}_ENABLE"] >= 0.5 for i in idx),
+        f_min_n=tuple(values[f"THR{i}_FMIN"] for i in idx),
+        f_max_n=tuple(values[f"THR{i}_FMAX"] for i in idx),
+    )
+
+
+def spec_values(spec: AllocatorSpec) -> dict[str, float]:
+    """The parameter values that encode `spec` (inverse of `allocator_spec`)."""
+    values = {
+        "ALLOC_FEAS": float(_code_of(FEASIBILITY_CODES, spec.feasibility)),
+        "ALLOC_DIST": float(_code_of(DISTRIBUTION_CODES, spec.distribution)),
+        "SUPPLY_V": spec.supply_voltage_v,
+    }
+    for i, (on, f_min, f_max) in enumerate(
+        zip(spec.enabled, spec.f_min_n, spec.f_max_n, strict=True), start=1
+    ):
+        values[f"THR{i}_ENABLE"] = 1.0 if on else 0.0
+        values[f"THR{i}_FMIN"] = f_min
+        values[f"THR{i}_FMAX"] = f_max
+    return values
+
+
+def build_allocator(vehicle: Vehicle, spec: AllocatorSpec) -> Allocator:
+    """A new Allocator for `spec` (CPU work: call it in a worker thread, not on the hot path)."""
+    tuned = vehicle
+    for i, thruster in enumerate(vehicle.thrusters):
+        if thruster.f_min_n != spec.f_min_n[i] or thruster.f_max_n != spec.f_max_n[i]:
+            tuned = tuned.with_thruster(i, f_min_n=spec.f_min_n[i], f_max_n=spec.f_max_n[i])
+    return Allocator(
+        tuned,
+        feasibility=spec.feasibility,
+        distribution=spec.distribution,
+        enabled=spec.enabled,
+        supply_voltage_v=spec.supply_voltage_v,
+    )
+
+
+def make_validator(vehicle: Vehicle) -> Validator:
+    """A registry validator refusing to disable every thruster of a subsystem.
+
+    Losing DOFs (one vertical left) is allowed on purpose: after a thruster fault the pilot
+    keeps what authority remains, and the allocation reports what it cannot achieve.
+    """
+
+    def validate(name: str, value: float, proposed: Mapping[str, float]) -> str | None:
+        if not name.endswith("_ENABLE"):
+            return None
+        for sub in vehicle.subsystems:
+            if not any(proposed[f"THR{j + 1}_ENABLE"] >= 0.5 for j in sub.thrusters):
+                return f"subsystem {sub.name} would have no thruster left"
+        return None
+
+    return validate

@@ -1,0 +1,105 @@
+"""Each output mode: stick in at the GCS link → the expected PWM / normalised command out."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import pytest
+from procs import expected_allocation, manual_control
+
+from allocator import Vehicle
+
+# deadzone 0 in the test config: x = 500 is half stick, i.e. 0.5 x 100 N full-stick surge
+HALF_FORWARD_TAU = [50.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+ARMED: dict[str, Any] = {"arming": {"start_armed": True}}
+
+
+def _rc(msg: Any) -> list[int]:
+    return [getattr(msg, f"chan{i}_raw") for i in range(1, 19)]
+
+
+def test_rc_override_forward_stick(start: Any, gcs_for: Any, autopilot: Any,
+                                   vehicle: Vehicle) -> None:
+    daemon = start(ARMED)
+    gcs = gcs_for(daemon)
+    want = expected_allocation(vehicle, HALF_FORWARD_TAU)
+    # geometry: forward thrust comes from 1, 2 pushing in reverse and 3, 4 forward
+    assert want.thrust_n[0] < 0 and want.thrust_n[1] < 0
+    assert want.thrust_n[2] > 0 and want.thrust_n[3] > 0
+    assert abs(want.thrust_n[4]) < 1e-9 and abs(want.thrust_n[5]) < 1e-9
+    manual_control(gcs, x=500)
+    msg = autopilot.recv("RC_CHANNELS_OVERRIDE", 5.0, lambda m: m.chan9_raw != 1500)
+    assert msg is not None, daemon.log_text()
+    channels = _rc(msg)
+    assert channels[8:14] == [int(p) for p in want.pwm_us]
+    assert channels[8] < 1500 and channels[9] < 1500  # 1, 2 reverse
+    assert channels[10] > 1500 and channels[11] > 1500  # 3, 4 forward
+    assert channels[12] == channels[13] == 1500
+    assert channels[:8] == [65535] * 8  # "ignore" for channels 1-8
+    assert channels[14:] == [0] * 4  # "ignore" for channels 9-18
+    assert (msg.target_system, msg.target_component) == (1, 1)
+
+
+def test_rc_override_combined_demand(start: Any, gcs_for: Any, autopilot: Any,
+                                     vehicle: Vehicle) -> None:
+    daemon = start(ARMED)
+    gcs = gcs_for(daemon)
+    # full forward + right yaw + full up: beyond the attainable set, so stage 1 scales it
+    tau = [100.0, 0.0, -80.0, 0.0, 0.0, 15.0]
+    want = expected_allocation(vehicle, tau)
+    manual_control(gcs, x=1000, z=1000, r=1000)
+    msg = autopilot.recv("RC_CHANNELS_OVERRIDE", 5.0, lambda m: m.chan13_raw != 1500)
+    assert msg is not None, daemon.log_text()
+    assert _rc(msg)[8:14] == [int(p) for p in want.pwm_us]
+    assert _rc(msg)[12] < 1500  # up = -Z: verticals (push down when positive) in reverse
+
+
+def test_servo_mode(start: Any, gcs_for: Any, autopilot: Any, vehicle: Vehicle) -> None:
+    daemon = start({**ARMED, "output": {"mode": "servo"}})
+    gcs = gcs_for(daemon)
+    want = expected_allocation(vehicle, HALF_FORWARD_TAU)
+    manual_control(gcs, x=500)
+    seen: dict[int, int] = {}
+
+    def is_servo(m: Any) -> bool:
+        return bool(m.command == 183)
+
+    channels = [t.channel for t in vehicle.thrusters]
+    target = dict(zip(channels, (int(p) for p in want.pwm_us), strict=True))
+    for _ in range(300):  # the neutral refreshes before the stick arrive first
+        msg = autopilot.recv("COMMAND_LONG", 5.0, is_servo)
+        assert msg is not None, daemon.log_text()
+        seen[int(msg.param1)] = int(msg.param2)
+        if seen == target:
+            break
+    assert seen == target
+    assert seen[1] < 1500 < seen[3]
+
+
+def test_actuator_mode(start: Any, gcs_for: Any, autopilot: Any, vehicle: Vehicle) -> None:
+    daemon = start({**ARMED, "output": {"mode": "actuator", "actuator_index": 0}})
+    gcs = gcs_for(daemon)
+    want = expected_allocation(vehicle, HALF_FORWARD_TAU)
+    manual_control(gcs, x=500)
+    msg = autopilot.recv("COMMAND_LONG", 5.0, lambda m: m.command == 187 and m.param1 != 0)
+    assert msg is not None, daemon.log_text()
+    got = [msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6]
+    np.testing.assert_allclose(got, want.command_norm, atol=1e-6)
+    assert got[0] < 0 and got[1] < 0 and got[2] > 0 and got[3] > 0
+    assert msg.param7 == 0.0
+    assert all(-1.0 <= v <= 1.0 and not math.isnan(v) for v in got)
+
+
+@pytest.mark.parametrize("result", [4])  # MAV_RESULT_FAILED
+def test_command_ack_failures_counted_not_fatal(start: Any, gcs_for: Any, autopilot: Any,
+                                                result: int) -> None:
+    daemon = start({**ARMED, "output": {"mode": "servo"}})
+    msg = autopilot.recv("COMMAND_LONG", 5.0)
+    assert msg is not None
+    for _ in range(5):
+        autopilot.send(autopilot.mav.command_ack_encode(183, result, 0, 0, 1, 191))
+    status = daemon.wait_status(lambda s: s["output"]["ack_failures"] >= 5)
+    assert daemon.proc.poll() is None  # still running
+    assert status["output"]["acks_ok"] == 0

@@ -1,0 +1,159 @@
+"""Failsafe, arming, input filtering, garbage, forwarding and shutdown of the real daemon."""
+
+from __future__ import annotations
+
+import signal
+import time
+from typing import Any
+
+from procs import manual_control
+
+ARMED: dict[str, Any] = {"arming": {"start_armed": True}}
+
+
+def _thrusting(m: Any) -> bool:
+    return bool(m.chan9_raw != 1500)
+
+
+def _neutral(m: Any) -> bool:
+    return all(getattr(m, f"chan{i}_raw") == 1500 for i in range(9, 15))
+
+
+def test_failsafe_neutral_then_resume(start: Any, gcs_for: Any, autopilot: Any) -> None:
+    timeout_s, rate_hz = 0.5, 50.0
+    daemon = start({**ARMED, "failsafe": {"timeout_s": timeout_s}, "output": {"rate_hz": rate_hz}})
+    gcs = gcs_for(daemon)
+    for _ in range(10):
+        manual_control(gcs, x=600)
+        time.sleep(0.05)
+    assert autopilot.recv("RC_CHANNELS_OVERRIDE", 2.0, _thrusting) is not None
+    last_input = time.monotonic()
+    autopilot.drain()
+    neutral = autopilot.recv("RC_CHANNELS_OVERRIDE", 5.0, _neutral)
+    elapsed = time.monotonic() - last_input
+    assert neutral is not None
+    # timeout + two output periods, plus generous slack for a loaded machine
+    assert elapsed < timeout_s + 2 / rate_hz + 1.0
+    assert elapsed > timeout_s * 0.8  # and not before the timeout
+    text = gcs.recv("STATUSTEXT", 3.0, lambda m: "lost" in m.text)
+    assert text is not None
+    # it stays neutral while no input comes
+    later = autopilot.collect(0.3, "RC_CHANNELS_OVERRIDE")
+    assert later and all(_neutral(m) for m in later)
+    status = daemon.wait_status(lambda s: s["failsafe"] and s["daemon"]["failsafe_events"] == 1)
+    assert status["command"]["pwm_us"] == [1500] * 6
+    # thrust resumes with the next input
+    manual_control(gcs, x=600)
+    assert autopilot.recv("RC_CHANNELS_OVERRIDE", 2.0, _thrusting) is not None
+
+
+def test_arm_disarm_commands(start: Any, gcs_for: Any, autopilot: Any) -> None:
+    daemon = start()  # starts disarmed
+    gcs = gcs_for(daemon)
+    hb = gcs.recv("HEARTBEAT", 3.0, lambda m: m.get_srcComponent() == 191)
+    assert hb is not None and not hb.base_mode & 128
+    assert (hb.type, hb.autopilot) == (18, 8)  # ONBOARD_CONTROLLER, AUTOPILOT_INVALID
+    manual_control(gcs, x=600)
+    time.sleep(0.2)
+    assert all(_neutral(m) for m in autopilot.collect(0.2, "RC_CHANNELS_OVERRIDE"))
+
+    gcs.send(gcs.mav.command_long_encode(1, 191, 400, 0, 1, 0, 0, 0, 0, 0, 0))
+    ack = gcs.recv("COMMAND_ACK", 3.0, lambda m: m.command == 400)
+    assert ack is not None and ack.result == 0
+    assert (ack.target_system, ack.target_component) == (255, 190)
+    hb = gcs.recv("HEARTBEAT", 3.0, lambda m: m.get_srcComponent() == 191 and m.base_mode & 128)
+    assert hb is not None
+    manual_control(gcs, x=600)
+    assert autopilot.recv("RC_CHANNELS_OVERRIDE", 2.0, _thrusting) is not None
+
+    gcs.send(gcs.mav.command_long_encode(1, 191, 400, 0, 0, 0, 0, 0, 0, 0, 0))
+    ack = gcs.recv("COMMAND_ACK", 3.0, lambda m: m.command == 400)
+    assert ack is not None and ack.result == 0
+    manual_control(gcs, x=600)
+    autopilot.drain()
+    time.sleep(0.1)
+    got = autopilot.collect(0.3, "RC_CHANNELS_OVERRIDE")
+    assert got and all(_neutral(m) for m in got)
+    status = daemon.wait_status(lambda s: s["daemon"]["arm_commands"] == 2)
+    assert status["armed"] is False
+
+
+def test_follow_autopilot_armed_bit(start: Any, gcs_for: Any, autopilot: Any) -> None:
+    daemon = start({"arming": {"follow_autopilot": True}})
+    gcs = gcs_for(daemon)
+    autopilot.recv("RC_CHANNELS_OVERRIDE", 3.0)  # learn the daemon's address
+    autopilot.send(autopilot.mav.heartbeat_encode(12, 3, 128 | 1, 0, 4))  # SUBMARINE, ARDUPILOTMEGA
+    daemon.wait_status(lambda s: s["armed"] is True)
+    manual_control(gcs, x=600)
+    assert autopilot.recv("RC_CHANNELS_OVERRIDE", 2.0, _thrusting) is not None
+    autopilot.send(autopilot.mav.heartbeat_encode(12, 3, 1, 0, 4))
+    daemon.wait_status(lambda s: s["armed"] is False)
+
+
+def test_wrong_sender_target_and_garbage_ignored(start: Any, gcs_for: Any,
+                                                 autopilot: Any) -> None:
+    daemon = start(ARMED)
+    intruder = gcs_for(daemon, system=200)
+    gcs = gcs_for(daemon)
+    for _ in range(3):
+        manual_control(intruder, x=900)
+        manual_control(gcs, x=900, target=2)
+        gcs.send_bytes(b"\xfd\x09garbage-not-mavlink" + bytes(range(40)))
+        gcs.send_bytes(b"\x00" * 7)
+    time.sleep(0.3)
+    got = autopilot.collect(0.3, "RC_CHANNELS_OVERRIDE")
+    assert got and all(_neutral(m) for m in got)
+    status = daemon.wait_status(
+        lambda s: s["daemon"]["manual_wrong_sender"] == 3
+        and s["daemon"]["manual_wrong_target"] == 3
+        and s["links"]["gcs"]["bad_frames"] >= 3
+    )
+    assert status["daemon"]["manual_control"] == 0
+    assert status["links"]["gcs"]["rejected_sender"] == 3
+    # still serving the real pilot afterwards
+    manual_control(gcs, x=900)
+    assert autopilot.recv("RC_CHANNELS_OVERRIDE", 2.0, _thrusting) is not None
+    assert daemon.proc.poll() is None
+
+
+def test_out_of_range_sticks_clamped_and_counted(start: Any, gcs_for: Any,
+                                                 autopilot: Any) -> None:
+    daemon = start(ARMED)
+    gcs = gcs_for(daemon)
+    manual_control(gcs, x=1000)
+    full = autopilot.recv("RC_CHANNELS_OVERRIDE", 2.0, _thrusting)
+    manual_control(gcs, x=5000)
+    over = autopilot.recv("RC_CHANNELS_OVERRIDE", 2.0, _thrusting)
+    assert full is not None and over is not None
+    assert over.chan9_raw == full.chan9_raw  # 5000 is treated as full stick
+    daemon.wait_status(lambda s: s["pilot"]["clamped"] >= 1)
+
+
+def test_gcs_receives_autopilot_heartbeat(start: Any, gcs_for: Any, autopilot: Any) -> None:
+    daemon = start()
+    gcs = gcs_for(daemon)
+    assert autopilot.recv("RC_CHANNELS_OVERRIDE", 3.0) is not None
+    daemon.wait_status(lambda s: s["links"]["gcs"]["peers"] == 1)
+    autopilot.send(autopilot.mav.heartbeat_encode(12, 3, 0, 0, 3))
+    hb = gcs.recv("HEARTBEAT", 3.0, lambda m: (m.get_srcSystem(), m.get_srcComponent()) == (1, 1))
+    assert hb is not None and hb.type == 12
+    # and the autopilot hears the GCS heartbeat the other way
+    gcs.send(gcs.mav.heartbeat_encode(6, 8, 0, 0, 4))
+    hb = autopilot.recv("HEARTBEAT", 3.0, lambda m: m.get_srcSystem() == 255)
+    assert hb is not None
+
+
+def test_sigterm_sends_neutral_and_exits_zero(start: Any, gcs_for: Any, autopilot: Any) -> None:
+    daemon = start(ARMED)
+    gcs = gcs_for(daemon)
+    manual_control(gcs, x=800)
+    assert autopilot.recv("RC_CHANNELS_OVERRIDE", 2.0, _thrusting) is not None
+    manual_control(gcs, x=800)
+    daemon.proc.send_signal(signal.SIGTERM)
+    got = autopilot.collect(1.5, "RC_CHANNELS_OVERRIDE")
+    assert daemon.proc.wait(10) == 0
+    assert got and _neutral(got[-1])
+    bye = [m for m in gcs.collect(0.3, "STATUSTEXT") if "stopping" in m.text]
+    assert bye or "stop requested" in daemon.log_text()
+    final = daemon.status()
+    assert final["stopping"] is True and final["command"]["pwm_us"] == [1500] * 6

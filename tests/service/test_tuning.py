@@ -1,0 +1,75 @@
+"""Parameter specs of the daemon, the enum tables, the validator and allocator rebuilds."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from allocator import Distribution, Feasibility, load_vehicle
+from service.config import load_service_config
+from service.params import ParameterRegistry
+from service.tuning import (
+    Effect,
+    allocator_spec,
+    build_allocator,
+    build_specs,
+    effect_of,
+    make_validator,
+    spec_values,
+)
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture
+def registry(tmp_path: Path) -> ParameterRegistry:
+    config = load_service_config(REPO / "config" / "daemon.yaml")
+    vehicle = load_vehicle(config.vehicle_path)
+    return ParameterRegistry(build_specs(config, vehicle), tmp_path / "p.json",
+                             validator=make_validator(vehicle))
+
+
+def test_names_fit_mavlink_and_defaults(registry: ParameterRegistry) -> None:
+    names = registry.names()
+    assert all(len(n) <= 16 for n in names)
+    assert len(names) == 2 + 6 + 5 + 3 * 6
+    values = registry.snapshot()
+    assert values["ALLOC_FEAS"] == 2 and values["ALLOC_DIST"] == 1
+    assert values["THR1_FMAX"] == pytest.approx(51.4)
+    assert values["THR1_FMIN"] == pytest.approx(-39.9)
+    assert values["SUPPLY_V"] == 16.0 and values["OUT_RATE_HZ"] == 50.0
+
+
+def test_enum_codes_refuse_non_codes(registry: ParameterRegistry) -> None:
+    assert not registry.set("ALLOC_FEAS", 1.5).ok
+    assert not registry.set("ALLOC_FEAS", 3).ok
+    assert registry.set("ALLOC_FEAS", 0).ok
+    spec = allocator_spec(registry.snapshot(), 6)
+    assert spec.feasibility is Feasibility.NONE and spec.distribution is Distribution.MIN_NORM
+
+
+def test_validator_keeps_a_thruster_per_subsystem(registry: ParameterRegistry) -> None:
+    assert registry.set("THR5_ENABLE", 0).ok  # one vertical left: degraded, allowed
+    result = registry.set("THR6_ENABLE", 0)
+    assert not result.ok and "vertical" in (result.reason or "")
+
+
+def test_effects() -> None:
+    assert effect_of("SCALE_Z") is Effect.PILOT
+    assert effect_of("FS_TIMEOUT") is Effect.FAILSAFE
+    assert effect_of("OUT_RATE_HZ") is Effect.OUTPUT_RATE
+    assert effect_of("THR3_FMAX") is Effect.ALLOCATOR
+
+
+def test_spec_round_trip_and_rebuild(registry: ParameterRegistry) -> None:
+    assert registry.set("THR2_FMAX", 20.0).ok
+    assert registry.set("THR3_ENABLE", 0).ok
+    spec = allocator_spec(registry.snapshot(), 6)
+    values = spec_values(spec)
+    assert all(registry.get(k) == pytest.approx(v) for k, v in values.items())
+    alloc = build_allocator(load_vehicle(REPO / "config" / "bluerov2.yaml"), spec)
+    result = alloc.allocate(np.array([-100.0, 0, 0, 0, 0, 0]))
+    assert result.thrust_n[2] == 0.0
+    assert result.thrust_n[1] <= 20.0 + 1e-9
