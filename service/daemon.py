@@ -108,6 +108,15 @@ class Daemon:
         elif mtype.startswith("PARAM_"):
             self.params.handle(msg)
 
+    def _on_shared(self, msg: Any, peer: Any, endpoint: MavlinkEndpoint) -> None:
+        links = self.config.links
+        if msg.get_srcSystem() == links.autopilot_system_id and (
+            msg.get_srcComponent() == links.autopilot_component_id
+        ):
+            self._on_autopilot(msg, peer, endpoint)
+        else:
+            self._on_gcs(msg, peer, endpoint)
+
     def _on_autopilot(self, msg: Any, peer: Any, endpoint: MavlinkEndpoint) -> None:
         if not self._accepting:
             return
@@ -172,9 +181,8 @@ class Daemon:
     async def _heartbeat_loop(self) -> None:
         while True:
             msg = heartbeat_message(armed=self.control.arming.armed, failsafe=self.control.failsafe)
-            for endpoint in (self.gcs, self.autopilot):
-                if endpoint is not None:
-                    endpoint.send(msg)
+            for endpoint in self._endpoints():
+                endpoint.send(msg)
             await asyncio.sleep(1.0)
 
     async def _telemetry_loop(self) -> None:
@@ -207,13 +215,21 @@ class Daemon:
             await asyncio.wait({self._mqtt_task}, timeout=_GOODBYE_TIMEOUT_S)
         raise _StopRequested
 
+    def _endpoints(self) -> list[MavlinkEndpoint]:
+        """The open links, each once (GCS and autopilot may share one socket)."""
+        out: list[MavlinkEndpoint] = []
+        for endpoint in (self.gcs, self.autopilot):
+            if endpoint is not None and endpoint not in out:
+                out.append(endpoint)
+        return out
+
     # ------------------------------------------------------------------ status
 
     def status(self) -> dict[str, Any]:
         """The state written to the status file (see `service.status`)."""
         links: dict[str, Any] = {}
-        for endpoint in (self.gcs, self.autopilot):
-            if endpoint is not None and not endpoint.closed:
+        for endpoint in self._endpoints():
+            if not endpoint.closed:
                 links[endpoint.name] = {
                     "local_address": list(endpoint.local_address),
                     "peers": len(endpoint.peers),
@@ -326,12 +342,20 @@ class Daemon:
             "source_component": self.component_id,
             "signing": self.signing,
         }
-        self.gcs = await MavlinkEndpoint.open(
-            links.gcs, name="gcs", on_message=self._on_gcs, **common
-        )
-        self.autopilot = await MavlinkEndpoint.open(
-            links.autopilot, name="autopilot", on_message=self._on_autopilot, **common
-        )
+        if links.gcs == links.autopilot:
+            # one socket serves both (e.g. behind mavlink-router): a second bind would fail;
+            # the sender's ids tell the autopilot from the ground station
+            shared = await MavlinkEndpoint.open(
+                links.gcs, name="gcs", on_message=self._on_shared, **common
+            )
+            self.gcs = self.autopilot = shared
+        else:
+            self.gcs = await MavlinkEndpoint.open(
+                links.gcs, name="gcs", on_message=self._on_gcs, **common
+            )
+            self.autopilot = await MavlinkEndpoint.open(
+                links.autopilot, name="autopilot", on_message=self._on_autopilot, **common
+            )
         self.control.autopilot = self.autopilot
         self.params.attach(self.gcs)
 
