@@ -32,8 +32,8 @@ def test_failsafe_neutral_then_resume(start: Any, gcs_for: Any, autopilot: Any) 
     neutral = autopilot.recv("RC_CHANNELS_OVERRIDE", 5.0, _neutral)
     elapsed = time.monotonic() - last_input
     assert neutral is not None
-    # timeout + two output periods, plus generous slack for a loaded machine
-    assert elapsed < timeout_s + 2 / rate_hz + 1.0
+    # timeout + two output periods; the slack covers this process's own polling and scheduling
+    assert elapsed < timeout_s + 2 / rate_hz + 0.25
     assert elapsed > timeout_s * 0.8  # and not before the timeout
     text = gcs.recv("STATUSTEXT", 3.0, lambda m: "lost" in m.text)
     assert text is not None
