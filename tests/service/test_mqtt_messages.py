@@ -1,0 +1,132 @@
+"""The MQTT wire format without a broker: topics, JSON conversion, tuning requests."""
+
+from __future__ import annotations
+
+import enum
+import json
+import math
+
+import numpy as np
+import pytest
+
+from service.mqtt_messages import (
+    MqttTopics,
+    apply_tuning_request,
+    params_payload,
+    to_json_bytes,
+)
+from service.params import ParameterRegistry, ParamSpec
+
+
+class Mode(enum.Enum):
+    EXACT = "exact"
+
+
+class WithJsonDict:
+    def to_json_dict(self) -> dict[str, object]:
+        return {"scale": np.float32(0.5), "pwm_us": np.array([1500, 1600], dtype=np.int64)}
+
+
+def registry() -> ParameterRegistry:
+    return ParameterRegistry(
+        [
+            ParamSpec("GAIN", 0.5, 0.0, 1.0, "g"),
+            ParamSpec("MODE", 1, 0, 2, "m", choices={2: "c", 0: "a", 1: "b"}),
+        ],
+        None,
+    )
+
+
+def test_topics_for_a_vehicle() -> None:
+    topics = MqttTopics.for_vehicle("fleet/a/{vehicle}/", "BlueROV2 Heavy+#/")
+    assert topics.prefix == "fleet/a/BlueROV2_Heavy___/"
+    assert topics.telemetry == "fleet/a/BlueROV2_Heavy___/telemetry/allocation"
+    assert topics.tuning_set.endswith("/tuning/set") and topics.state.endswith("/state")
+    assert MqttTopics.for_vehicle("rov/{vehicle}/", "").prefix == "rov/_/"
+
+
+def test_json_conversion() -> None:
+    data = {
+        "a": np.array([[1.0, np.nan], [np.inf, 2.0]]),
+        "b": np.bool_(True),
+        "c": Mode.EXACT,
+        "d": WithJsonDict(),
+        "e": (1, -math.inf),
+        3: None,
+    }
+    assert json.loads(to_json_bytes(data)) == {
+        "a": [[1.0, None], [None, 2.0]],
+        "b": True,
+        "c": "exact",
+        "d": {"scale": 0.5, "pwm_us": [1500, 1600]},
+        "e": [1, None],
+        "3": None,
+    }
+    with pytest.raises(TypeError):
+        to_json_bytes({"x": object()})
+    deep: list[object] = []
+    for _ in range(40):
+        deep = [deep]
+    with pytest.raises(ValueError, match="deeply"):
+        to_json_bytes(deep)
+
+
+def test_params_payload() -> None:
+    body = json.loads(params_payload(registry()))
+    assert body["values"] == {"GAIN": 0.5, "MODE": 1}
+    assert isinstance(body["values"]["MODE"], int)
+    assert body["specs"]["GAIN"] == {
+        "default": 0.5,
+        "min": 0.0,
+        "max": 1.0,
+        "integer": False,
+        "description": "g",
+    }
+    assert list(body["specs"]["MODE"]["choices"]) == ["0", "1", "2"]
+
+
+def test_request_applied_per_key_with_id() -> None:
+    reg = registry()
+    outcome = apply_tuning_request(
+        b'{"_id": 7, "GAIN": 0.2, "MODE": 5}', reg, max_payload_bytes=1024, retained=False
+    )
+    assert outcome.error is None and outcome.accepted == 1
+    assert json.loads(outcome.reply) == {
+        "ok": False,
+        "id": 7,
+        "results": {
+            "GAIN": {"ok": True, "value": 0.2},
+            "MODE": {"ok": False, "value": 1.0, "reason": "out of range [0, 2]"},
+        },
+    }
+    assert reg.get("GAIN") == 0.2
+
+
+@pytest.mark.parametrize(
+    ("payload", "retained", "fragment"),
+    [
+        (b'{"GAIN": 0.2}', True, "retained"),
+        ("text", False, "JSON object"),
+        pytest.param(b"x" * 20000, False, "over 10000", id="too-large"),
+        pytest.param(b"[" * 4000 + b"]" * 4000, False, "not valid JSON", id="deep-nesting"),
+        (b'"GAIN"', False, "JSON object"),
+        (b'{"_id": "only an id"}', False, "no parameters"),
+    ],
+)
+def test_rejected_requests_change_nothing(payload: object, retained: bool, fragment: str) -> None:
+    reg = registry()
+    outcome = apply_tuning_request(payload, reg, max_payload_bytes=10000, retained=retained)
+    assert outcome.error is not None and fragment in outcome.error
+    assert json.loads(outcome.reply)["ok"] is False
+    assert reg.snapshot() == {"GAIN": 0.5, "MODE": 1.0}
+
+
+def test_rejected_request_echoes_a_usable_id() -> None:
+    outcome = apply_tuning_request(
+        b'{"_id": "' + b"x" * 100 + b'"}', registry(), max_payload_bytes=1024, retained=False
+    )
+    assert json.loads(outcome.reply)["id"] == "x" * 64
+    outcome = apply_tuning_request(
+        b'{"_id": true, "GAIN": 0.3}', registry(), max_payload_bytes=1024, retained=False
+    )
+    assert "id" not in json.loads(outcome.reply)
