@@ -251,6 +251,7 @@ class Daemon:
             "pilot": control.pilot.counters.as_dict(),
             "output": control.output.counters.as_dict(),
             "params": self.params.counters.as_dict(),
+            "mqtt": None if self._mqtt is None else self._mqtt.counters,
             "allocator": {
                 "feasibility": spec.feasibility.value,
                 "distribution": spec.distribution.value,
