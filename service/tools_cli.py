@@ -1,0 +1,310 @@
+"""`rovalloc allocate | check-config | envelope`: the allocator's tools on the command line.
+
+Uses the allocator only (matplotlib is imported lazily by `envelope`). A bad vehicle file prints
+its one-line diagnosis (file, key path, value) to stderr and exits with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import math
+import sys
+from collections.abc import Callable, Iterable
+from typing import Any, TextIO
+
+import numpy as np
+import numpy.typing as npt
+
+from allocator import (
+    DOF_INDEX,
+    DOF_NAMES,
+    Allocation,
+    Allocator,
+    AllocatorError,
+    Distribution,
+    Feasibility,
+    Vehicle,
+    VehicleConfigError,
+    load_vehicle,
+)
+from allocator.feasibility import (
+    ZonotopeFacets,
+    garus_tau_max,
+    octahedron_volume,
+    symmetric_limits,
+    zonotope_volume,
+)
+
+__all__ = ["parse_wrench_line", "register"]
+
+FloatArray = npt.NDArray[np.float64]
+EXIT_CONFIG = 2
+JSON_KEYS = ("thrust_n", "pwm_us", "tau_demanded", "tau_feasible", "tau_achieved", "scale",
+             "feasible", "saturated", "command_norm", "tau_unallocated", "subsystem_scales",
+             "bounded_back")
+
+
+def _with_vehicle(run: Callable[[argparse.Namespace, Vehicle], int]) -> Callable[
+        [argparse.Namespace], int]:
+    def wrapped(args: argparse.Namespace) -> int:
+        try:
+            vehicle = load_vehicle(args.config)
+        except VehicleConfigError as exc:
+            print(str(exc), file=sys.stderr)
+            return EXIT_CONFIG
+        return run(args, vehicle)
+    return wrapped
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    """Add the `allocate`, `check-config` and `envelope` subcommands."""
+    p = subparsers.add_parser("allocate", help="allocate wrenches (command line or stdin)",
+                              description="Allocate one wrench X Y Z K M N (N, N·m), or one "
+                              "per stdin line (six numbers or a JSON list) as JSON lines.")
+    p.add_argument("--config", required=True, help="vehicle YAML")
+    p.add_argument("--feasibility", choices=[m.value for m in Feasibility], default="exact")
+    p.add_argument("--distribution", choices=[m.value for m in Distribution], default="min_norm")
+    p.add_argument("--json", action="store_true", help="JSON output for a command-line wrench")
+    p.add_argument("wrench", nargs="*", type=float, metavar="X Y Z K M N")
+    p.set_defaults(func=_with_vehicle(_allocate))
+
+    p = subparsers.add_parser("check-config", help="validate a vehicle YAML and describe it")
+    p.add_argument("config", help="vehicle YAML")
+    p.set_defaults(func=_with_vehicle(_check_config))
+
+    p = subparsers.add_parser("envelope", help="plot a subsystem's attainable set (PNG)")
+    p.add_argument("--config", required=True, help="vehicle YAML")
+    p.add_argument("--subsystem", required=True, help="subsystem name")
+    p.add_argument("--dofs", default=None, help="2 or 3 of the subsystem's DOFs, e.g. X,Y,N")
+    p.add_argument("--out", required=True, help="PNG file to write")
+    p.set_defaults(func=_with_vehicle(_envelope))
+
+
+# -- allocate -------------------------------------------------------------------------------
+def parse_wrench_line(line: str) -> list[float]:
+    """Six numbers separated by spaces or commas, or a JSON list of six numbers."""
+    text = line.strip()
+    if text.startswith("["):
+        values = json.loads(text)
+        if not isinstance(values, list) or not all(
+                isinstance(v, int | float) and not isinstance(v, bool) for v in values):
+            raise ValueError("JSON wrench must be a list of numbers")
+    else:
+        values = [float(v) for v in text.replace(",", " ").split()]
+    if len(values) != 6:
+        raise ValueError(f"a wrench has 6 numbers (X Y Z K M N), got {len(values)}")
+    return [float(v) for v in values]
+
+
+def _json_line(result: Allocation) -> str:
+    doc = result.to_json_dict()
+    return json.dumps({k: doc[k] for k in JSON_KEYS})
+
+
+def _stream(alloc: Allocator, lines: Iterable[str], out: TextIO) -> int:
+    for number, line in enumerate(lines, start=1):
+        if not line.strip():
+            continue
+        try:
+            result = alloc.allocate(parse_wrench_line(line))
+        except (ValueError, AllocatorError) as exc:  # json.JSONDecodeError is a ValueError
+            out.write(json.dumps({"error": str(exc), "line": number}) + "\n")
+        else:
+            out.write(_json_line(result) + "\n")
+        out.flush()
+    return 0
+
+
+def _table(vehicle: Vehicle, result: Allocation) -> str:
+    rows = [f"{'thruster':<22}{'ch':>3}{'thrust N':>11}{'PWM us':>8}{'cmd':>8}  saturated"]
+    for j, t in enumerate(vehicle.thrusters):
+        sat = "upper" if result.saturated_upper[j] else "lower" if result.saturated_lower[j] else ""
+        rows.append(f"{t.name:<22}{t.channel:>3}{result.thrust_n[j]:>11.3f}"
+                    f"{result.pwm_us[j]:>8d}{result.command_norm[j]:>8.3f}  {sat}")
+    rows.append("")
+    rows.append(f"{'DOF':<5}{'demanded':>12}{'feasible':>12}{'achieved':>12}{'unallocated':>13}")
+    for i, name in enumerate(DOF_NAMES):
+        rows.append(f"{name:<5}{result.tau_demanded[i]:>12.4f}{result.tau_feasible[i]:>12.4f}"
+                    f"{result.tau_achieved[i]:>12.4f}{result.tau_unallocated[i]:>13.4f}")
+    subs = ", ".join(f"{s.name} {v:.4f}" for s, v in zip(vehicle.subsystems,
+                                                        result.subsystem_scales, strict=True))
+    rows.append("")
+    rows.append(f"scale {result.scale:.6f} ({subs}); feasible {result.feasible}; "
+                f"bounded back {result.bounded_back}")
+    return "\n".join(rows)
+
+
+def _allocate(args: argparse.Namespace, vehicle: Vehicle) -> int:
+    alloc = Allocator(vehicle, Feasibility(args.feasibility), Distribution(args.distribution))
+    if not args.wrench:
+        return _stream(alloc, sys.stdin, sys.stdout)
+    if len(args.wrench) != 6:
+        print(f"a wrench has 6 numbers (X Y Z K M N), got {len(args.wrench)}", file=sys.stderr)
+        return EXIT_CONFIG
+    try:
+        result = alloc.allocate(args.wrench)
+    except AllocatorError as exc:
+        print(str(exc), file=sys.stderr)
+        return 1
+    print(_json_line(result) if args.json else _table(vehicle, result))
+    return 0
+
+
+# -- check-config ---------------------------------------------------------------------------
+def subsystem_summary(vehicle: Vehicle, alloc: Allocator, k: int) -> dict[str, Any]:
+    """Per-DOF maxima (both signs), Garus volume fraction and condition number of subsystem k."""
+    sub = vehicle.subsystems[k]
+    t_mat = vehicle.subsystem_matrix(k)
+    members = list(sub.thrusters)
+    lo, hi = alloc.f_min_n[members], alloc.f_max_n[members]
+    facets = ZonotopeFacets.build(t_mat, lo, hi)
+    eye = np.eye(len(sub.dofs))
+    pos, neg = facets.limit_batch(eye), facets.limit_batch(-eye)
+    tau_max = garus_tau_max(t_mat, symmetric_limits(lo, hi))
+    volume = zonotope_volume(t_mat, lo, hi)
+    s = np.linalg.svd(t_mat, compute_uv=False)
+    return {
+        "name": sub.name,
+        "dofs": sub.dof_names,
+        "max": dict(zip(sub.dof_names, pos.tolist(), strict=True)),
+        "min": dict(zip(sub.dof_names, (-neg).tolist(), strict=True)),
+        "garus_tau_max": dict(zip(sub.dof_names, tau_max.tolist(), strict=True)),
+        "octahedron_fraction": octahedron_volume(tau_max) / volume if volume > 0 else math.nan,
+        "condition": float(s[0] / s[-1]) if s[-1] > 0 else math.inf,
+    }
+
+
+def _check_config(args: argparse.Namespace, vehicle: Vehicle) -> int:
+    alloc = Allocator(vehicle)
+    out = [f"{args.config}: vehicle '{vehicle.name}', {vehicle.n_thrusters} thrusters, "
+           f"{vehicle.supply_voltage_v:g} V, PWM {vehicle.pwm_min_us}/{vehicle.pwm_neutral_us}/"
+           f"{vehicle.pwm_max_us} us: OK", "",
+           "effectiveness matrix B (rows X Y Z K M N; N and N·m per N of thrust):",
+           "     " + "".join(f"{t.name[:10]:>11}" for t in vehicle.thrusters)]
+    for i, name in enumerate(DOF_NAMES):
+        out.append(f"  {name}  " + "".join(f"{v:>11.4f}" for v in vehicle.B[i]))
+    out.append("thrust bounds N: " + ", ".join(
+        f"{t.name} [{a:.2f}, {b:.2f}]" for t, a, b in zip(vehicle.thrusters, alloc.f_min_n,
+                                                         alloc.f_max_n, strict=True)))
+    for k in range(len(vehicle.subsystems)):
+        info = subsystem_summary(vehicle, alloc, k)
+        out += ["", f"subsystem '{info['name']}' ({', '.join(info['dofs'])}):"]
+        for dof in info["dofs"]:
+            out.append(f"  {dof}: max {info['max'][dof]:9.3f}  min {info['min'][dof]:9.3f}  "
+                       f"Garus tau_max {info['garus_tau_max'][dof]:9.3f}")
+        out.append(f"  Garus octahedron volume / attainable set volume: "
+                   f"{info['octahedron_fraction']:.4f}")
+        out.append(f"  condition number of T: {info['condition']:.3f}")
+    uncontrolled = [n for i, n in enumerate(DOF_NAMES)
+                    if not any(i in s.dofs for s in vehicle.subsystems)]
+    if uncontrolled:
+        out.append(f"\nDOFs no subsystem controls (tau_feasible 0): {', '.join(uncontrolled)}")
+    print("\n".join(out))
+    return 0
+
+
+# -- envelope -------------------------------------------------------------------------------
+def _hull_2d(points: FloatArray) -> FloatArray:
+    """Convex hull (counter-clockwise) of 2-D points, Andrew's monotone chain."""
+    pts = sorted(set(map(tuple, np.round(points, 12).tolist())))
+    if len(pts) < 3:
+        return np.array(pts)
+
+    def half(seq: list[tuple[float, ...]]) -> list[tuple[float, ...]]:
+        h: list[tuple[float, ...]] = []
+        for p in seq:
+            while len(h) >= 2 and ((h[-1][0] - h[-2][0]) * (p[1] - h[-2][1])
+                                   - (h[-1][1] - h[-2][1]) * (p[0] - h[-2][0])) <= 0:
+                h.pop()
+            h.append(p)
+        return h
+    lower, upper = half(pts), half(pts[::-1])
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def _zonotope_faces(t_mat: FloatArray, lo: FloatArray, hi: FloatArray) -> list[FloatArray]:
+    """Polygons of the 3-D zonotope's facets (each a zonogon, vertices in order)."""
+    facets = ZonotopeFacets.build(t_mat, lo, hi)
+    faces = []
+    for c in facets.normals:
+        ct = c @ t_mat
+        free = np.abs(ct) <= 1e-9 * np.abs(ct).max()
+        base = t_mat[:, ~free] @ np.where(ct[~free] > 0, hi[~free], lo[~free])
+        corners = np.array([base + t_mat[:, free] @ np.array(x) for x in
+                            itertools.product(*zip(lo[free], hi[free], strict=True))])
+        e1 = corners[np.argmax(np.linalg.norm(corners - corners[0], axis=1))] - corners[0]
+        e1 /= max(np.linalg.norm(e1), 1e-300)
+        e2 = np.cross(c, e1)
+        hull = _hull_2d(np.column_stack([(corners - base) @ e1, (corners - base) @ e2]))
+        faces.append(base + np.outer(hull[:, 0], e1) + np.outer(hull[:, 1], e2))
+    return faces
+
+
+def _envelope(args: argparse.Namespace, vehicle: Vehicle) -> int:
+    names = [s.name for s in vehicle.subsystems]
+    if args.subsystem not in names:
+        print(f"{args.config}: subsystems: no subsystem named {args.subsystem!r} "
+              f"(have {names})", file=sys.stderr)
+        return EXIT_CONFIG
+    k = names.index(args.subsystem)
+    sub = vehicle.subsystems[k]
+    dofs = sub.dof_names[:3] if args.dofs is None else tuple(args.dofs.split(","))
+    if not 2 <= len(dofs) <= 3 or any(d not in sub.dof_names for d in dofs):
+        print(f"--dofs: need 2 or 3 of {list(sub.dof_names)}, got {args.dofs!r}", file=sys.stderr)
+        return EXIT_CONFIG
+    alloc = Allocator(vehicle)
+    members = list(sub.thrusters)
+    lo, hi = alloc.f_min_n[members], alloc.f_max_n[members]
+    # Projection of a zonotope onto some DOFs is the zonotope of those rows; the octahedron
+    # projects onto the cross-polytope of the same half-axes.
+    t_mat = vehicle.B[np.ix_([DOF_INDEX[d] for d in dofs], members)]
+    tau_max = garus_tau_max(t_mat, symmetric_limits(lo, hi))
+    info = subsystem_summary(vehicle, alloc, k)
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig = plt.figure(figsize=(8, 7))
+    title = (f"{vehicle.name} / {sub.name}: attainable set (blue) and Garus octahedron (orange)\n"
+             f"octahedron = {info['octahedron_fraction']:.1%} of the attainable volume "
+             f"({len(sub.dofs)}-D), {vehicle.supply_voltage_v:g} V")
+    if len(dofs) < len(sub.dofs):
+        title += f"; projection onto {', '.join(dofs)}"
+    if len(dofs) == 2:
+        ax = fig.add_subplot()
+        corners = np.array([t_mat @ np.array(x) for x in itertools.product(
+            *zip(lo, hi, strict=True))])
+        hull = _hull_2d(corners)
+        ax.fill(hull[:, 0], hull[:, 1], alpha=0.3, color="tab:blue", label="attainable")
+        a, b = tau_max
+        ax.fill([a, 0, -a, 0], [0, b, 0, -b], alpha=0.5, color="tab:orange", label="Garus")
+        ax.set_xlabel(dofs[0])
+        ax.set_ylabel(dofs[1])
+        ax.legend()
+        ax.grid(True)
+    else:
+        from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # type: ignore[import-untyped]
+
+        ax3 = fig.add_subplot(projection="3d")
+        ax3.add_collection3d(Poly3DCollection(_zonotope_faces(t_mat, lo, hi), alpha=0.18,
+                                              facecolor="tab:blue", edgecolor="navy"))
+        v = np.diag(tau_max)
+        octa = [np.array([sx * v[0], sy * v[1], sz * v[2]])
+                for sx, sy, sz in itertools.product((1, -1), repeat=3)]
+        ax3.add_collection3d(Poly3DCollection(octa, alpha=0.55, facecolor="tab:orange",
+                                              edgecolor="darkorange"))
+        extent = np.abs(np.array([t_mat @ np.where(t_mat[i] > 0, hi, lo)
+                                  for i in range(3)])).max(axis=0)
+        for setter, e in zip((ax3.set_xlim, ax3.set_ylim, ax3.set_zlim), extent, strict=True):
+            setter(-e, e)
+        ax3.set_xlabel(dofs[0])
+        ax3.set_ylabel(dofs[1])
+        ax3.set_zlabel(dofs[2])
+    fig.suptitle(title, fontsize=10)
+    fig.savefig(args.out, dpi=110)
+    plt.close(fig)
+    print(f"wrote {args.out}")
+    return 0

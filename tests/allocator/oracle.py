@@ -1,0 +1,29 @@
+"""scipy's linprog as the oracle for the exact attainable-set scale (tests only)."""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+from scipy.optimize import linprog
+
+
+def linprog_scale(t_mat: npt.NDArray[np.float64], tau: npt.NDArray[np.float64],
+                  lb: npt.NDArray[np.float64], ub: npt.NDArray[np.float64]) -> float:
+    """max s in [0, 1] subject to T f = s·tau, lb <= f <= ub."""
+    d, n = t_mat.shape
+    cost = np.zeros(n + 1)
+    cost[-1] = -1.0
+    a_eq = np.hstack([t_mat, -tau.reshape(d, 1)])
+    bounds = [(float(a), float(b)) for a, b in zip(lb, ub, strict=True)] + [(0.0, 1.0)]
+    res = linprog(cost, A_eq=a_eq, b_eq=np.zeros(d), bounds=bounds, method="highs",
+                  options={"primal_feasibility_tolerance": 1e-10,
+                           "dual_feasibility_tolerance": 1e-10})
+    assert res.status == 0, res.message
+    return float(res.x[-1])
+
+
+def random_wrenches(rng: np.random.Generator, count: int) -> npt.NDArray[np.float64]:
+    """Directions with some exact zeros (X = 0, single axes) and magnitudes over 5 decades."""
+    tau = rng.normal(size=(count, 6)) * np.array([60, 60, 60, 8, 8, 12])
+    tau[rng.random((count, 6)) < 0.25] = 0.0
+    return np.asarray(tau * 10.0 ** rng.uniform(-2, 3, size=(count, 1)), dtype=float)
