@@ -17,21 +17,22 @@ vehicle: bluerov2.yaml
 # It was identified on the BlueROV2 Heavy, which has the same frame, hull and fairing (hence
 # comparable added mass and drag) plus two thrusters and more ballast, so mass and inertia are
 # somewhat high for a standard vehicle (Blue Robotics quotes 11-12 kg in air for the standard
-# frame). The set is kept whole rather than mixing sources, so that the weight/buoyancy balance
+# frame). Mass, volume, inertia, added mass and damping are kept whole from this one set, so that the weight/buoyancy balance
 # and the damping stay as identified.
 #
-# Consequence to know when watching it: the metacentric height is small (CB 1 cm above CG), so
-# the largest righting moment is W·0.01 m ≈ 1.3 N·m, while a hard sway with the horizontal
-# thrusters 7 cm below the origin (vehicle file) rolls it with ≈ 3 N·m: without an attitude
-# controller the simulated vehicle rolls over. Attitude is integrated as a quaternion, so this
-# is simulated faithfully rather than hitting an Euler-angle singularity.
+# Exception, the centre of buoyancy: von Benzon's CB 1 cm above CG gives a righting moment of
+# at most W·0.01 m ≈ 1.3 N·m, too little for the standard frame's ballast and foam (a hard sway
+# or surge would roll or pitch it over, which real vehicles do not do). The CB offset is taken
+# instead from the same standard-frame model as the thruster geometry in the vehicle file
+# (clydemcqueen/bluerov2_ignition models/bluerov2/configs.yaml: centre of mass z = +0.011 m,
+# centre of volume z = +0.060 m, base link z up), i.e. CB 0.049 m above CG (derived).
 body:
   mass_kg: 13.5                  # von Benzon 2022, Table A1
   volume_m3: 0.0134              # von Benzon 2022; W - B = +0.98 N: slightly heavy, sinks slowly
   rho_kg_m3: 1000.0              # the port's default water density
   g_m_s2: 9.82                   # as used in the von Benzon port
   r_g_b_m: [0.0, 0.0, 0.0]       # CG at the body origin (von Benzon 2022)
-  r_b_b_m: [0.0, 0.0, -0.01]     # CB 1 cm above CG, body NED (von Benzon 2022)
+  r_b_b_m: [0.0, 0.0, -0.049]    # CB 4.9 cm above CG, body NED (bluerov2_ignition, see above)
   inertia_cg_kg_m2: [0.26, 0.23, 0.37]  # Ix, Iy, Iz (von Benzon 2022)
   # Magnitudes (-X_udot, -Y_vdot, -Z_wdot, -K_pdot, -M_qdot, -N_rdot), von Benzon 2022
   added_mass: [6.36, 7.12, 18.68, 0.189, 0.135, 0.222]

@@ -10,14 +10,15 @@ from allocator.effectiveness import effectiveness_matrix
 
 S = 0.70710678  # 1/sqrt(2), as written in the YAML
 
-# Rows X Y Z K M N; by hand from geometry A (bluerov2-t200.md §2.2) in FRD, columns [d; r × d].
+# Rows X Y Z K M N; by hand from geometry B (bluerov2-t200.md §2.2) about the centre of mass,
+# in FRD, columns [d; r × d].
 STANDARD_B = np.array([
     [-S, -S, S, S, 0, 0],
     [S, -S, S, -S, 0, 0],
     [0, 0, 0, 0, 1, 1],
-    [-0.0725 * S, 0.0725 * S, -0.0725 * S, 0.0725 * S, 0.1105, -0.1105],
-    [-0.0725 * S, -0.0725 * S, 0.0725 * S, 0.0725 * S, -0.0025, -0.0025],
-    [0.2355 * S, -0.2355 * S, -0.2475 * S, 0.2475 * S, 0, 0],
+    [-0.011 * S, 0.011 * S, -0.011 * S, 0.011 * S, 0.109, -0.109],
+    [-0.011 * S, -0.011 * S, 0.011 * S, 0.011 * S, 0, 0],
+    [0.232 * S, -0.232 * S, -0.242 * S, 0.242 * S, 0, 0],
 ])
 
 # Heavy: von Benzon positions, ArduSub VECTORED_6DOF signs (bluerov2-t200.md §2.3 derived check).
@@ -33,10 +34,10 @@ HEAVY_B = np.array([
 
 def test_standard_matrix_matches_literal(standard: Vehicle) -> None:
     np.testing.assert_allclose(standard.B, STANDARD_B, atol=1e-9)
-    # The reference's derived numbers (rounded there to 3-4 digits).
-    assert standard.B[5, 0] == pytest.approx(0.1665, abs=5e-5)
-    assert standard.B[5, 2] == pytest.approx(-0.175, abs=5e-5)
-    assert standard.B[3, 0] == pytest.approx(-0.051, abs=5e-4)
+    # The reference's derived yaw arms for geometry B: 0.164 (front) and 0.171 (rear).
+    assert standard.B[5, 0] == pytest.approx(0.164, abs=5e-4)
+    assert standard.B[5, 2] == pytest.approx(-0.171, abs=5e-4)
+    assert standard.B[3, 4] == pytest.approx(0.109, abs=1e-12)
 
 
 def test_heavy_matrix_matches_literal(heavy: Vehicle) -> None:

@@ -19,7 +19,7 @@ def test_check_config_prints_matrix_maxima_fraction_condition(
         capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["check-config", STANDARD]) == 0
     out = capsys.readouterr().out
-    assert "effectiveness matrix B" in out and "0.1665" in out and "-0.1750" in out
+    assert "effectiveness matrix B" in out and "0.1640" in out and "-0.1711" in out
     assert "X: max   129.118" in out  # 2·s·(51.4 + 39.9)
     assert "Garus octahedron volume / attainable set volume: 0.4451" in out
     assert "condition number of T" in out and "M" in out.splitlines()[-1]
