@@ -3,10 +3,14 @@
 It listens on one UDP endpoint (``udpin:HOST:PORT``; replies go to every peer that sent a valid
 frame), impersonates component 1 of an ArduSub or PX4 submarine, and accepts:
 
-- RC_CHANNELS_OVERRIDE addressed to it: each value drives the output channel of the same number
-  directly (a thruster's ``channel`` in the vehicle file). UINT16_MAX (channels 1–8) or 0/UINT16_MAX
-  (9–18) mean "ignore"; 0 (1–8) or UINT16_MAX-1 (9–18) release the channel. A value outside the
-  vehicle's PWM range rejects the whole message (counted, logged, nothing applied).
+- RC_CHANNELS_OVERRIDE addressed to it, passed through to the outputs the way ArduSub does with
+  SERVOn_FUNCTION = RCIN(n + first - 1): RC channel ``first + k - 1`` drives output channel k (a
+  thruster's ``channel`` in the vehicle file). ``rc_first_channel`` is 9 by default, matching the
+  daemon's default RC channels 9–14; 1 makes RC channel k drive output k. RC channels below it are
+  the pilot's own inputs on a real ArduSub and drive no thruster here. UINT16_MAX (channels 1–8)
+  or 0/UINT16_MAX (9–18) mean "ignore"; 0 (1–8) or UINT16_MAX-1 (9–18) release the channel. A
+  value outside the vehicle's PWM range rejects the whole message (counted, logged, nothing
+  applied).
 - COMMAND_LONG MAV_CMD_DO_SET_SERVO: param1 = output channel 1..16, param2 = PWM (µs).
 - COMMAND_LONG MAV_CMD_DO_SET_ACTUATOR: param1..6 = normalised commands in [-1, 1] (NaN = leave
   unchanged) for actuators 6·index+1 .. 6·index+6, param7 = index; actuator k drives output
@@ -84,6 +88,7 @@ class AutopilotOptions:
     telemetry_rate_hz: float | None = None  # None: the config's timing.telemetry_rate_hz
     override_timeout_s: float | None = None  # None: the config's timing.override_timeout_s
     heartbeat_interval_s: float = 1.0
+    rc_first_channel: int = 9  # RC channel that drives output channel 1 (ArduSub RCIN passthrough)
 
 
 @dataclass
@@ -284,10 +289,13 @@ class SimAutopilot:
             sets.append((channel, int(raw)))
         self.counters.rc_overrides += 1
         now = self.simulation.time_s
+        shift = self.options.rc_first_channel - 1
         for channel, pwm in sets:
-            self.simulation.commands.set(channel, pwm, now)
+            if channel > shift:
+                self.simulation.commands.set(channel - shift, pwm, now)
         for channel in releases:
-            self.simulation.commands.release(channel)
+            if channel > shift:
+                self.simulation.commands.release(channel - shift)
         return True
 
     def _handle_command_long(self, msg: Any, peer: Peer) -> None:

@@ -57,6 +57,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "never on its own (deterministic)")
     parser.add_argument("--duration", type=_positive, default=None, metavar="S",
                         help="stop after S wall-clock seconds (default: run until SIGINT/SIGTERM)")
+    parser.add_argument("--rc-first-channel", type=int, default=9, metavar="N",
+                        choices=range(1, 19),
+                        help="RC override channel that drives output 1, like ArduSub's "
+                             "SERVO1_FUNCTION = RCIN9 (default 9; 1 = channel k drives output k)")
     parser.add_argument("--log-level", default="INFO",
                         choices=["DEBUG", "INFO", "WARNING", "ERROR"])
 
@@ -111,6 +115,7 @@ async def _main_async(args: argparse.Namespace) -> int:
         listen=args.listen, flavour=Flavour(args.flavour), system_id=args.system_id,
         start_armed=not args.start_disarmed, lockstep=args.lockstep, speed=args.speed,
         telemetry_rate_hz=args.telemetry_rate, override_timeout_s=args.override_timeout,
+        rc_first_channel=args.rc_first_channel,
     )
     try:
         autopilot = await SimAutopilot.open(config, options)

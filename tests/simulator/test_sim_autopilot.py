@@ -58,15 +58,16 @@ async def test_rc_override_drives_mapped_channels_and_wrench(
     sim, peer = await start_sim(lockstep=True)
     vehicle = sim_config.vehicle
     allocation = Allocator(vehicle).allocate([25.0, -10.0, 15.0, 0.0, 0.0, 1.5])
-    pwm = {t.channel: int(p) for t, p in zip(vehicle.thrusters, allocation.pwm_us, strict=True)}
+    # RC channel 8 + k drives output k, as ArduSub with SERVOk_FUNCTION = RCIN(8 + k)
+    pwm = {t.channel + 8: int(p) for t, p in zip(vehicle.thrusters, allocation.pwm_us, strict=True)}
     for _ in range(40):  # 40 lockstep periods = 1.6 s, many lag time constants
         peer.send(rc_channels_override(1, 1, pwm))
         tau_msg = await peer.wait_for("DEBUG_FLOAT_ARRAY", is_tau_b)
     servo = await peer.wait_for("SERVO_OUTPUT_RAW")
     for thruster in vehicle.thrusters:
-        assert servo_values(servo)[thruster.channel - 1] == pwm[thruster.channel]
+        assert servo_values(servo)[thruster.channel - 1] == pwm[thruster.channel + 8]
     f_expected = sim.simulation.thrusters.steady_thrust_n(
-        np.array([pwm[t.channel] for t in vehicle.thrusters], dtype=float))
+        np.array([pwm[t.channel + 8] for t in vehicle.thrusters], dtype=float))
     n = vehicle.n_thrusters
     np.testing.assert_allclose(tau_msg.data[6:6 + n], f_expected, rtol=1e-4, atol=1e-4)
     np.testing.assert_allclose(tau_msg.data[:6], vehicle.B @ f_expected, rtol=1e-4, atol=1e-4)
@@ -157,7 +158,7 @@ async def test_arm_disarm(start_sim: Any) -> None:
 async def test_commands_stop_then_neutral_after_timeout(start_sim: Any) -> None:
     timeout_s = 0.3
     _, peer = await start_sim(override_timeout_s=timeout_s)
-    peer.send(rc_channels_override(1, 1, {1: 1700, 5: 1300}))
+    peer.send(rc_channels_override(1, 1, {9: 1700, 13: 1300}))
     first = await peer.wait_for("SERVO_OUTPUT_RAW", lambda m: m.servo1_raw == 1700)
     assert first.servo5_raw == 1300
     neutral = await peer.wait_for(
@@ -175,7 +176,8 @@ async def test_lockstep_is_deterministic(start_sim: Any) -> None:
         sim, peer = await start_sim(lockstep=True)
         seen: list[tuple[float, ...]] = []
         for k in range(30):
-            pwm = {1: 1500 + 10 * k, 2: 1600, 3: 1400 - 5 * k, 4: 1550, 5: 1700, 6: 1300 + 7 * k}
+            pwm = {9: 1500 + 10 * k, 10: 1600, 11: 1400 - 5 * k, 12: 1550, 13: 1700,
+                   14: 1300 + 7 * k}
             peer.send(rc_channels_override(1, 1, pwm))
             att = await peer.wait_for("ATTITUDE")
             seen.append((att.time_boot_ms, att.roll, att.pitch, att.yaw, att.yawspeed))
@@ -192,13 +194,13 @@ async def test_lockstep_is_deterministic(start_sim: Any) -> None:
 async def test_bad_input_is_counted_not_fatal(start_sim: Any) -> None:
     sim, peer = await start_sim(lockstep=True)
     peer.send_raw(b"\xfe\x09garbage that is not mavlink")
-    peer.send(rc_channels_override(1, 1, {1: 2500}))  # out of the vehicle's PWM range
-    peer.send(rc_channels_override(2, 1, {1: 1600}))  # another system's vehicle
+    peer.send(rc_channels_override(1, 1, {9: 2500}))  # out of the vehicle's PWM range
+    peer.send(rc_channels_override(2, 1, {9: 1600}))  # another system's vehicle
     peer.send(mavlink2.MAVLink_command_long_message(1, 1, 31000, 0, 0, 0, 0, 0, 0, 0, 0))
     assert (await ack_for(peer, 31000)).result == mavlink2.MAV_RESULT_UNSUPPORTED
     peer.send(mavlink2.MAVLink_command_long_message(1, 42, mavlink2.MAV_CMD_DO_SET_SERVO, 0,
                                                     1, 1600, 0, 0, 0, 0, 0))
-    peer.send(rc_channels_override(1, 1, {1: 1600}))  # still alive and taking commands
+    peer.send(rc_channels_override(1, 1, {9: 1600}))  # still alive and taking commands
     servo = await peer.wait_for("SERVO_OUTPUT_RAW")
     assert servo.servo1_raw == 1600
     assert sim.counters.rejected == 1
@@ -215,3 +217,19 @@ async def test_real_time_publishes_all_streams(start_sim: Any) -> None:
     pos = await peer.wait_for("LOCAL_POSITION_NED")
     assert pos.z == pytest.approx(2.0, abs=0.05)  # starts 2 m deep, sinks slowly
     assert isinstance(sim, SimAutopilot)
+
+
+async def test_rc_first_channel_maps_rc_inputs_to_outputs(start_sim: Any) -> None:
+    _, peer = await start_sim(lockstep=True, rc_first_channel=1)
+    # direct mapping: RC channel k drives output k
+    peer.send(rc_channels_override(1, 1, {1: 1650, 9: 1700}))
+    servo = await peer.wait_for("SERVO_OUTPUT_RAW")
+    assert (servo.servo1_raw, servo.servo9_raw) == (1650, 1700)
+
+
+async def test_rc_channels_below_first_drive_no_thruster(start_sim: Any) -> None:
+    _, peer = await start_sim(lockstep=True)
+    # channels 1-8 are the pilot's own RC inputs on ArduSub: no thruster moves for them
+    peer.send(rc_channels_override(1, 1, {1: 1700, 3: 1300, 10: 1600}))
+    servo = await peer.wait_for("SERVO_OUTPUT_RAW")
+    assert servo_values(servo)[:3] == [1500, 1600, 1500]

@@ -1,0 +1,282 @@
+"""The loopback stack of `rovalloc demo`: simulator and daemon as separate processes on 127.0.0.1.
+
+`LoopbackStack(options, work_dir).start()` writes a simulation config and a daemon config into
+`work_dir`, starts ``python -m simulator`` on a free UDP port and ``python -m service.cli run``
+with its autopilot link pointed at it and its ground-station link on an OS-chosen port (read
+back from the daemon's status file). `stop()` ends them in the order that leaves the thrusters
+neutral: the daemon first (SIGTERM or SIGINT: it commands neutral on the way out), then the
+simulator. The end-to-end tests start the same stack.
+
+Both children run in their own session, so a Ctrl-C at the terminal reaches only the demo,
+which then stops them in that order instead of racing them.
+
+The simulator drives output channel k from RC override channel k, so the daemon is configured
+to command each thruster on the channel the vehicle file gives it (not ArduSub's RCIN9..14
+default), in every output mode.
+"""
+
+from __future__ import annotations
+
+import enum
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+from typing import IO, Any
+
+import yaml
+
+from allocator import Feasibility
+from service.config import OutputMode
+from service.errors import ServiceError
+
+__all__ = [
+    "DEFAULT_SIM_CONFIG",
+    "LoopbackStack",
+    "SimFlavour",
+    "StackError",
+    "StackOptions",
+    "free_udp_port",
+]
+
+REPO_CONFIG_DIR = Path(__file__).resolve().parents[1] / "config"
+DEFAULT_SIM_CONFIG = REPO_CONFIG_DIR / "sim_bluerov2.yaml"
+_STOP_TIMEOUT_S = 10.0
+
+
+class StackError(ServiceError):
+    """A process of the stack could not be started; the message carries its log tail."""
+
+
+class SimFlavour(enum.Enum):
+    """Which autopilot the simulator impersonates (its ``--flavour``)."""
+
+    ARDUPILOT = "ardupilot"
+    PX4 = "px4"
+
+
+@dataclass(frozen=True)
+class StackOptions:
+    """What to start. Times are wall-clock seconds unless the name says simulation time."""
+
+    vehicle_path: Path
+    sim_config_path: Path = DEFAULT_SIM_CONFIG
+    output_mode: OutputMode = OutputMode.RC_OVERRIDE
+    feasibility: Feasibility = Feasibility.EXACT
+    flavour: SimFlavour = SimFlavour.ARDUPILOT
+    lockstep: bool = False
+    sim_speed: float = 1.0
+    sim_telemetry_rate_hz: float | None = None  # None: the simulation config's rate
+    sim_override_timeout_s: float | None = None  # simulation time; None: the config's
+    failsafe_timeout_s: float = 1.0
+    output_rate_hz: float = 50.0
+    telemetry_rate_hz: float = 10.0
+    start_armed: bool = False
+    log_level: str = "WARNING"
+    # deep-merged last into the daemon YAML (any key of config/daemon.yaml)
+    daemon_overrides: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))
+
+
+def free_udp_port() -> int:
+    """A UDP port on 127.0.0.1 that was free a moment ago (bind to port 0, read, close)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        port: int = sock.getsockname()[1]
+    return port
+
+
+def _merge(base: dict[str, Any], extra: Mapping[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for key, value in extra.items():
+        if isinstance(value, Mapping) and isinstance(out.get(key), dict):
+            out[key] = _merge(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+class LoopbackStack:
+    """Simulator + daemon processes; `start()`, then `stop()` (or use it as a context manager)."""
+
+    def __init__(self, options: StackOptions, work_dir: Path) -> None:
+        self.options = options
+        self.work_dir = work_dir
+        self.vehicle_path = options.vehicle_path.resolve()
+        self.sim_port = 0
+        self.gcs_address: tuple[str, int] = ("127.0.0.1", 0)
+        self.sim: subprocess.Popen[bytes] | None = None
+        self.daemon: subprocess.Popen[bytes] | None = None
+        self.sim_log = work_dir / "sim.log"
+        self.daemon_log = work_dir / "daemon.log"
+        self.status_path = work_dir / "status.json"
+        self.daemon_config_path = work_dir / "daemon.yaml"
+        self.sim_config_path = work_dir / "sim.yaml"
+        self.daemon_exit: int | None = None
+        self.sim_exit: int | None = None
+        self._logs: list[IO[bytes]] = []
+
+    # ------------------------------------------------------------------ configs
+
+    def daemon_config(self) -> dict[str, Any]:
+        """The daemon YAML as a dict (links are given on the command line)."""
+        o = self.options
+        base: dict[str, Any] = {
+            "vehicle": str(self.vehicle_path),
+            "identity": {"system_id": 1, "component_id": 191},
+            "pilot": {"gcs_system_ids": [255]},
+            "allocation": {"feasibility": o.feasibility.value, "distribution": "min_norm"},
+            # default channels: RC 9-14, which the simulator passes through to outputs 1-6
+            # like ArduSub with SERVOn_FUNCTION = RCIN(8 + n)
+            "output": {"mode": o.output_mode.value, "rate_hz": o.output_rate_hz},
+            "failsafe": {"timeout_s": o.failsafe_timeout_s},
+            "arming": {"start_armed": o.start_armed},
+            "parameters": {"file": None},
+            "telemetry": {"rate_hz": o.telemetry_rate_hz, "status_file": str(self.status_path)},
+            "log_level": o.log_level,
+        }
+        return _merge(base, o.daemon_overrides)
+
+    def sim_config(self) -> dict[str, Any]:
+        """The simulation config, with its vehicle replaced by the one the daemon allocates for."""
+        raw = yaml.safe_load(self.options.sim_config_path.read_text())
+        if not isinstance(raw, dict):
+            raise StackError(f"{self.options.sim_config_path}: not a mapping")
+        raw["vehicle"] = str(self.vehicle_path)
+        return raw
+
+    # ------------------------------------------------------------------ processes
+
+    def _spawn(self, argv: list[str], log_path: Path) -> subprocess.Popen[bytes]:
+        log = log_path.open("ab")
+        self._logs.append(log)
+        return subprocess.Popen(
+            argv, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
+            cwd=REPO_CONFIG_DIR.parent, start_new_session=True,
+            env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        )
+
+    def sim_argv(self) -> list[str]:
+        """The simulator's command line."""
+        o = self.options
+        argv = [sys.executable, "-m", "simulator", "--config", str(self.sim_config_path),
+                "--listen", f"udpin:127.0.0.1:{self.sim_port}", "--flavour", o.flavour.value,
+                "--speed", repr(o.sim_speed), "--log-level", o.log_level]
+        if o.lockstep:
+            argv.append("--lockstep")
+        if o.sim_telemetry_rate_hz is not None:
+            argv += ["--telemetry-rate", repr(o.sim_telemetry_rate_hz)]
+        if o.sim_override_timeout_s is not None:
+            argv += ["--override-timeout", repr(o.sim_override_timeout_s)]
+        return argv
+
+    def daemon_argv(self) -> list[str]:
+        """The daemon's command line."""
+        return [sys.executable, "-m", "service.cli", "run",
+                "--config", str(self.daemon_config_path), "--gcs", "udpin:127.0.0.1:0",
+                "--autopilot", f"udpout:127.0.0.1:{self.sim_port}",
+                "--status-file", str(self.status_path)]
+
+    def start(self, timeout_s: float = 20.0) -> LoopbackStack:
+        """Write the configs, start both processes, wait for the daemon's GCS port.
+
+        Raises:
+            StackError: a process exited or the daemon did not report its port in time
+                (both are stopped first; the message has the log tail).
+        """
+        self.work_dir.mkdir(parents=True, exist_ok=True)
+        self.daemon_config_path.write_text(yaml.safe_dump(self.daemon_config(), sort_keys=False))
+        self.sim_config_path.write_text(yaml.safe_dump(self.sim_config(), sort_keys=False))
+        self.status_path.unlink(missing_ok=True)
+        self.sim_port = free_udp_port()
+        try:
+            self.sim = self._spawn(self.sim_argv(), self.sim_log)
+            self.daemon = self._spawn(self.daemon_argv(), self.daemon_log)
+            self._wait_ready(timeout_s)
+        except BaseException:
+            self.stop()
+            raise
+        return self
+
+    def _wait_ready(self, timeout_s: float) -> None:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            for name, proc, log in (("simulator", self.sim, self.sim_log),
+                                    ("daemon", self.daemon, self.daemon_log)):
+                if proc is not None and proc.poll() is not None:
+                    raise StackError(f"{name} exited with status {proc.returncode}:\n"
+                                     f"{self.log_tail(log)}")
+            status = self.status()
+            address = status.get("links", {}).get("gcs", {}).get("local_address")
+            if address:
+                self.gcs_address = (str(address[0]), int(address[1]))
+                return
+            time.sleep(0.05)
+        raise StackError(f"daemon did not report its GCS port within {timeout_s:.0f} s:\n"
+                         f"{self.log_tail(self.daemon_log)}")
+
+    @property
+    def sim_address(self) -> tuple[str, int]:
+        """Where the simulator listens."""
+        return ("127.0.0.1", self.sim_port)
+
+    def status(self) -> dict[str, Any]:
+        """The daemon's latest status JSON ({} before the first write)."""
+        try:
+            data: dict[str, Any] = json.loads(self.status_path.read_text())
+        except (OSError, ValueError):
+            return {}
+        return data
+
+    @staticmethod
+    def log_tail(path: Path, lines: int = 20) -> str:
+        """The last lines of a process log."""
+        try:
+            return "\n".join(path.read_text(errors="replace").splitlines()[-lines:])
+        except OSError:
+            return ""
+
+    @staticmethod
+    def _end(proc: subprocess.Popen[bytes] | None, sig: signal.Signals,
+             timeout_s: float) -> int | None:
+        if proc is None:
+            return None
+        if proc.poll() is None:
+            proc.send_signal(sig)
+            try:
+                proc.wait(timeout_s)
+            except subprocess.TimeoutExpired:
+                proc.kill()  # it ignored the signal: do not leave it behind
+                proc.wait(5.0)
+        return proc.returncode
+
+    def stop_daemon(self, sig: signal.Signals = signal.SIGTERM,
+                    timeout_s: float = _STOP_TIMEOUT_S) -> int | None:
+        """Signal the daemon (it commands neutral, then exits); returns its exit status."""
+        self.daemon_exit = self._end(self.daemon, sig, timeout_s)
+        return self.daemon_exit
+
+    def stop_sim(self, timeout_s: float = _STOP_TIMEOUT_S) -> int | None:
+        """SIGTERM the simulator; returns its exit status."""
+        self.sim_exit = self._end(self.sim, signal.SIGTERM, timeout_s)
+        return self.sim_exit
+
+    def stop(self) -> None:
+        """Daemon first (neutral), then the simulator; close the logs. Idempotent."""
+        self.stop_daemon()
+        self.stop_sim()
+        for log in self._logs:
+            log.close()
+        self._logs.clear()
+
+    def __enter__(self) -> LoopbackStack:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()

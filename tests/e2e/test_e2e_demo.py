@@ -1,0 +1,114 @@
+"""`rovalloc demo` as a user runs it: to completion, and interrupted with Ctrl-C (SIGINT)."""
+
+from __future__ import annotations
+
+import os
+import queue
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from allocator import Allocator, Vehicle
+from service.config import load_service_config
+from service.demo import SCRIPT
+from service.pilot import PilotMapper
+from tests.integration.procs import REPO_ROOT, VEHICLE_FILE, MavPeer
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def _demo(out: Path, *args: str) -> subprocess.Popen[str]:
+    return subprocess.Popen(
+        [sys.executable, "-m", "service.cli", "demo", "--config", str(VEHICLE_FILE),
+         "--out", str(out), *args],
+        cwd=REPO_ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+        env={**os.environ, "PYTHONUNBUFFERED": "1", "TERM": "xterm"})
+
+
+def test_demo_runs_to_completion_and_writes_the_plot(tmp_path: Path, vehicle: Vehicle) -> None:
+    out = tmp_path / "plots" / "demo.png"
+    proc = _demo(out, "--duration-scale", "0.2")
+    try:
+        text, _ = proc.communicate(timeout=90)
+    finally:
+        proc.kill()
+    print(text)
+    assert proc.returncode == 0, text
+    # not a terminal: one line per phase, in order
+    phase_lines = [line for line in text.splitlines() if re.match(r"\[\s*[\d.]+ s\] ", line)]
+    assert [line.split("] ", 1)[1].split(":")[0] for line in phase_lines] == [
+        p.name for p in SCRIPT]
+    assert "thrusters neutral" in text
+    assert out.read_bytes()[:8] == PNG_MAGIC and out.stat().st_size > 20_000
+    assert f"plot: {out}" in text
+    # the saturating phase reports the scale the allocator gives for those sticks
+    pilot = load_service_config(out.parent / "demo-run" / "daemon.yaml").pilot
+    saturating = next(k for k, p in enumerate(SCRIPT) if p.x == 1000 and p.r == 1000)
+    p = SCRIPT[saturating]
+    want = Allocator(vehicle).allocate(PilotMapper(pilot).wrench(p.x, p.y, p.z, p.r).copy())
+    assert want.scale < 0.95
+    shown = re.search(r"scale ([\d.]+)", phase_lines[saturating])
+    assert shown is not None and float(shown.group(1)) == pytest.approx(want.scale, abs=0.006)
+
+
+def _lines(proc: subprocess.Popen[str]) -> tuple[queue.Queue[str], threading.Thread]:
+    lines: queue.Queue[str] = queue.Queue()
+
+    def pump() -> None:
+        assert proc.stdout is not None
+        for line in proc.stdout:
+            lines.put(line)
+
+    thread = threading.Thread(target=pump, daemon=True)
+    thread.start()
+    return lines, thread
+
+
+def test_ctrl_c_ends_the_demo_with_thrusters_neutral(tmp_path: Path, vehicle: Vehicle) -> None:
+    # the simulator's own command timeout is made long, so neutral can only come from the daemon
+    proc = _demo(tmp_path / "demo.png", "--duration-scale", "0.5",
+                 "--sim-override-timeout", "60")
+    output: list[str] = []
+    try:
+        lines, pump = _lines(proc)
+        port = None
+        deadline = time.monotonic() + 30
+        while port is None and time.monotonic() < deadline:
+            output.append(lines.get(timeout=30))
+            if found := re.search(r"simulator udpin:127\.0\.0\.1:(\d+)", output[-1]):
+                port = int(found.group(1))
+        assert port is not None, "".join(output)
+        neutral = [vehicle.pwm_neutral_us] * vehicle.n_thrusters
+
+        def thrusters(msg: object) -> list[int]:
+            return [int(getattr(msg, f"servo{t.channel}_raw")) for t in vehicle.thrusters]
+
+        with MavPeer(system=255, component=25, remote=("127.0.0.1", port)) as sim:
+            sim.send(sim.mav.heartbeat_encode(6, 8, 0, 0, 4))  # a peer of the simulator
+            driven = sim.recv("SERVO_OUTPUT_RAW", 30, lambda m: thrusters(m) != neutral)
+            assert driven is not None, "".join(output)
+            proc.send_signal(signal.SIGINT)  # what Ctrl-C does (the children have their session)
+            last = None
+            while proc.poll() is None and time.monotonic() < deadline + 30:
+                msg = sim.recv("SERVO_OUTPUT_RAW", 0.2)
+                last = msg or last
+            assert last is not None
+            assert thrusters(last) == neutral  # what the simulator applied as it went away
+        proc.wait(30)
+    finally:
+        proc.kill()
+        proc.wait(10)
+    pump.join(10)
+    while not lines.empty():
+        output.append(lines.get())
+    text = "".join(output)
+    print(text)
+    assert proc.returncode == 130, text
+    assert "daemon stopped (exit 0); thrusters neutral" in text
+    assert (tmp_path / "demo.png").read_bytes()[:8] == PNG_MAGIC  # what was recorded so far

@@ -1,0 +1,59 @@
+"""Every output mode end to end: the simulator applies what the daemon allocated.
+
+rc_override and servo against the ArduPilot flavour, actuator (DO_SET_ACTUATOR) against the
+PX4 flavour. The simulator's SERVO_OUTPUT_RAW must show the allocated PWM on each thruster's
+channel and its TAU_B the allocated thrust; COMMAND_LONG outputs must be acknowledged.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from e2e_helpers import arm, demanded, fly
+
+from allocator import Allocator, Vehicle
+from service.config import OutputMode
+from service.demo_stack import LoopbackStack, SimFlavour
+
+MAV_AUTOPILOT_ARDUPILOTMEGA = 3
+MAV_AUTOPILOT_PX4 = 12
+STICKS = (500, 0, 300, 200)  # half forward, some down, a little yaw right
+
+
+@pytest.mark.parametrize(
+    ("mode", "flavour", "autopilot_type", "pwm_tolerance_us"),
+    [
+        (OutputMode.RC_OVERRIDE, SimFlavour.ARDUPILOT, MAV_AUTOPILOT_ARDUPILOTMEGA, 0),
+        (OutputMode.SERVO, SimFlavour.ARDUPILOT, MAV_AUTOPILOT_ARDUPILOTMEGA, 0),
+        # normalised commands travel as float32 and the simulator rounds its PWM: ±1 µs
+        (OutputMode.ACTUATOR, SimFlavour.PX4, MAV_AUTOPILOT_PX4, 1),
+    ],
+)
+def test_output_mode_end_to_end(start_stack, gcs_for, sim_peer_for, vehicle: Vehicle,
+                                mode: OutputMode, flavour: SimFlavour, autopilot_type: int,
+                                pwm_tolerance_us: int) -> None:
+    stack: LoopbackStack = start_stack(lockstep=True, output_rate_hz=100.0, output_mode=mode,
+                                       flavour=flavour)
+    gcs = gcs_for(stack)
+    sim = sim_peer_for(stack)
+    arm(gcs)
+    want = Allocator(vehicle).allocate(demanded(stack, *STICKS))
+    assert np.count_nonzero(want.pwm_us != vehicle.pwm_neutral_us) == vehicle.n_thrusters
+
+    heartbeat = sim.recv("HEARTBEAT", 3.0)  # the simulator impersonates the flavour asked for
+    assert heartbeat is not None and heartbeat.autopilot == autopilot_type
+    flight = fly(gcs, vehicle.n_thrusters, STICKS, 1.0)
+    np.testing.assert_allclose(flight.states[-1].thrust_n, want.thrust_n, atol=0.5)
+    np.testing.assert_allclose(flight.states[-1].tau_b[[0, 2, 5]],
+                               want.tau_achieved[[0, 2, 5]], rtol=0.03, atol=0.05)
+
+    sim.drain()
+    msg = sim.recv("SERVO_OUTPUT_RAW", 2.0)
+    assert msg is not None
+    applied = np.array([getattr(msg, f"servo{t.channel}_raw") for t in vehicle.thrusters])
+    assert np.all(np.abs(applied - want.pwm_us) <= pwm_tolerance_us), (applied, want.pwm_us)
+
+    status = stack.status()
+    assert status["output_mode"] == mode.value
+    if mode is not OutputMode.RC_OVERRIDE:  # COMMAND_LONG: the simulator acknowledges each
+        assert status["output"]["acks_ok"] > 0 and status["output"]["ack_failures"] == 0
