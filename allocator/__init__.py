@@ -1,10 +1,11 @@
 """Thrust allocation for multi-thruster underwater vehicles: pure numpy, no I/O at run time.
 
 ``from allocator import Vehicle, Allocator``: load a vehicle YAML with :func:`load_vehicle`, build
-an :class:`Allocator` with the stage-1 and stage-2 methods, call :meth:`Allocator.allocate`.
+an :class:`Allocator` with the stage-1 and stage-2 methods, call :meth:`Allocator.allocate`
+(one wrench) or :meth:`Allocator.allocate_batch` (N wrenches, vectorised).
 """
 
-from allocator.allocation import Allocation
+from allocator.allocation import Allocation, BatchAllocation
 from allocator.allocator import Allocator, effective_bounds
 from allocator.errors import AllocatorError, VehicleConfigError
 from allocator.geometry import DOF_INDEX, DOF_NAMES, Subsystem, Thruster, Vehicle
@@ -18,6 +19,7 @@ __all__ = [
     "Allocation",
     "Allocator",
     "AllocatorError",
+    "BatchAllocation",
     "CurveAtVoltage",
     "Distribution",
     "Feasibility",

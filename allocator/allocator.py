@@ -4,6 +4,11 @@ Two stages after Garus (2010): stage 1 judges and scales the demand along its ow
 stage 2 distributes the accepted wrench over the subsystem's thrusters. Whatever the modes, the
 thrusts never leave [f_min, f_max]: a stage-2 answer outside is scaled back along its direction
 and flagged, never clipped per thruster (which would bend the direction of travel).
+
+Subsystems are solved in the vehicle's order. With ``compensate_coupling`` what the earlier
+subsystems' thrusters produce in a later subsystem's DOFs (on the BlueROV2, the horizontals'
+roll K) is subtracted from that subsystem's demand first, so those DOFs get what was asked when
+the later subsystem can produce it.
 """
 
 from __future__ import annotations
@@ -12,16 +17,20 @@ import logging
 import math
 import time
 from collections.abc import Sequence
+from typing import cast
 
 import numpy as np
 import numpy.typing as npt
 
-from allocator.allocation import Allocation
+from allocator.allocation import Allocation, BatchAllocation, OutputPlan
+from allocator.batch import Coupling, allocate_rows
 from allocator.errors import AllocatorError
+from allocator.fast_path import FastPathSpec, build_allocate
 from allocator.geometry import DOF_NAMES, Vehicle
 from allocator.modes import Distribution, Feasibility
+from allocator.pwm_table import PwmTable
 from allocator.subsystem import SubsystemSolver
-from allocator.thruster_curve import ZERO_THRUST_N, CurveAtVoltage
+from allocator.thruster_curve import CurveAtVoltage
 
 __all__ = ["FLUSH_TO_ZERO", "Allocator", "effective_bounds"]
 
@@ -32,6 +41,7 @@ _SATURATION_RTOL = 1e-9
 _LOG_INTERVAL_S = 10.0
 #: Wrench components smaller in magnitude than this (N, N·m) are taken as exactly zero.
 FLUSH_TO_ZERO = 1e-200
+_isfinite = math.isfinite
 
 
 def effective_bounds(vehicle: Vehicle, voltage_v: float) -> tuple[FloatArray, FloatArray]:
@@ -52,20 +62,25 @@ class Allocator:
     """Allocates demanded wrenches for one vehicle with fixed modes (build a new one to change).
 
     Everything expensive (facet normals, pseudo-inverses, null spaces, the curve at the supply
-    voltage) is computed here, so :meth:`allocate` is a few microseconds of float arithmetic.
-    ``enabled`` removes thrusters from the allocation (their thrust is exactly 0); ``weights``
-    (default all 1) weight each thruster's thrust in the pseudo-inverse and the minimum norm.
+    voltage, the PWM tables, a per-mode solver per subsystem and the generated per-call function
+    of ``allocator.fast_path``) is computed here, so :meth:`allocate` is a few microseconds of
+    float arithmetic. ``enabled`` removes thrusters from
+    the allocation (their thrust is exactly 0); ``weights`` (default all 1) weight each thruster's
+    thrust in the pseudo-inverse and the minimum norm. ``compensate_coupling`` (default off):
+    see the module docstring and :meth:`allocate`.
     """
 
     def __init__(self, vehicle: Vehicle, feasibility: Feasibility = Feasibility.EXACT,
                  distribution: Distribution = Distribution.MIN_NORM,
                  enabled: Sequence[bool] | None = None,
                  supply_voltage_v: float | None = None,
-                 weights: Sequence[float] | None = None) -> None:
+                 weights: Sequence[float] | None = None,
+                 compensate_coupling: bool = False) -> None:
         n = vehicle.n_thrusters
         self.vehicle = vehicle
         self.feasibility = Feasibility(feasibility)
         self.distribution = Distribution(distribution)
+        self.compensate_coupling = bool(compensate_coupling)
         self.enabled: tuple[bool, ...] = tuple(True for _ in range(n)) if enabled is None \
             else tuple(bool(e) for e in enabled)
         if len(self.enabled) != n:
@@ -83,56 +98,74 @@ class Allocator:
             arr.setflags(write=False)
         self.f_min_n: FloatArray = lo
         self.f_max_n: FloatArray = hi
-        self._lo: list[float] = lo.tolist()
-        self._hi: list[float] = hi.tolist()
-        self._b = vehicle.B
-        self._subsystems: list[tuple[list[int], list[int], SubsystemSolver]] = []
+        b = vehicle.B
+        solvers: list[SubsystemSolver] = []
+        members_all: list[list[int]] = []
+        couplings: list[Coupling | None] = []
         for sub in vehicle.subsystems:
             members = [j for j in sub.thrusters if self.enabled[j]]
-            t_mat = vehicle.B[np.ix_(list(sub.dofs), members)]
-            solver = SubsystemSolver(t_mat, lo[members], hi[members], self.feasibility,
-                                     self.distribution, w[members])
-            self._subsystems.append((list(sub.dofs), members, solver))
-        self._reversed = [t.reversed for t in vehicle.thrusters]
-        self._pwm_lo, self._pwm_hi = float(vehicle.pwm_min_us), float(vehicle.pwm_max_us)
-        self._neutral = vehicle.pwm_neutral_us
-        self._last_log = -math.inf
+            solvers.append(SubsystemSolver(b[np.ix_(list(sub.dofs), members)], lo[members],
+                                           hi[members], self.feasibility, self.distribution,
+                                           w[members]))
+            couplings.append(self._coupling(b, sub.dofs, members_all)
+                             if compensate_coupling else None)
+            members_all.append(members)
+        self._solvers = tuple(solvers)
+        self._couplings = tuple(couplings)
+        self._dofs = tuple(sub.dofs for sub in vehicle.subsystems)
+        self._members = tuple(tuple(m) for m in members_all)
+        self._pwm = PwmTable(self.curve, [t.reversed for t in vehicle.thrusters],
+                             vehicle.pwm_min_us, vehicle.pwm_neutral_us, vehicle.pwm_max_us)
+        neutral = vehicle.pwm_neutral_us
         # Saturation thresholds; a disabled thruster (bounds 0) or a one-sided one is never flagged
         # on the side it has no range.
-        self._sat_hi = np.where(hi > 0.0, hi * (1.0 - _SATURATION_RTOL), np.inf)
-        self._sat_lo = np.where(lo < 0.0, lo * (1.0 - _SATURATION_RTOL), -np.inf)
+        sat_hi = np.where(hi > 0.0, hi * (1.0 - _SATURATION_RTOL), np.inf)
+        sat_lo = np.where(lo < 0.0, lo * (1.0 - _SATURATION_RTOL), -np.inf)
+        self._out = OutputPlan(b, neutral, float(vehicle.pwm_max_us - neutral),
+                               float(neutral - vehicle.pwm_min_us), sat_hi, sat_lo)
+        self._neutral_result = Allocation.from_plain(
+            self._out, [0.0] * n, [neutral] * n, [0.0] * 6, [0.0] * 6,
+            (1.0,) * len(solvers), True, False)
+        self._fast = build_allocate(FastPathSpec(
+            solvers=self._solvers, dofs=self._dofs, members=self._members,
+            couplings=self._couplings, n_thrusters=n, pwm=self._pwm, out=self._out,
+            flush_to_zero=FLUSH_TO_ZERO, parse=self._parse, guarded=self._guarded))
+        self._last_log = -math.inf
+
+    @staticmethod
+    def _coupling(b: FloatArray, dofs: Sequence[int], earlier: list[list[int]]) -> Coupling | None:
+        """Per DOF of a subsystem: (thruster, B entry) of every earlier subsystem's thruster that
+        acts on it, in subsystem order (exact zeros left out)."""
+        terms = tuple(tuple((j, float(b[i, j])) for m in earlier for j in m if b[i, j] != 0.0)
+                      for i in dofs)
+        return terms if any(terms) else None
 
     @property
     def subsystem_solvers(self) -> tuple[SubsystemSolver, ...]:
         """The per-subsystem solvers (matrices, facets), in the vehicle's subsystem order."""
-        return tuple(s for _, _, s in self._subsystems)
+        return self._solvers
 
     @staticmethod
-    def _parse(tau_d: Sequence[float] | npt.ArrayLike) -> list[float]:
+    def _parse(tau_d: object) -> list[float]:
+        """The full check of one wrench (the generated fast path handles the common cases)."""
         if isinstance(tau_d, str | bytes):
             raise AllocatorError("a wrench is six numbers, not a string")
         try:
             if isinstance(tau_d, list | tuple):
                 values = [float(x) for x in tau_d]
             else:
-                values = np.asarray(tau_d, dtype=float).reshape(-1).tolist()
+                values = np.asarray(cast(npt.ArrayLike, tau_d), dtype=float).reshape(-1).tolist()
         except (TypeError, ValueError) as exc:
             raise AllocatorError(f"a wrench is six numbers: {exc}") from exc
-        if len(values) != len(DOF_NAMES):
+        if len(values) != 6:
             raise AllocatorError(f"a wrench has 6 components, got {len(values)}")
-        if not math.isfinite(sum(values)) and not all(map(math.isfinite, values)):
+        if not _isfinite(sum(values)) and not all(map(_isfinite, values)):
             raise AllocatorError("wrench holds NaN or inf")
         if min(map(abs, values)) < FLUSH_TO_ZERO:
             # Such a component is far below anything a thruster resolves, and the thrusts for it
             # would be subnormal numbers that lose the direction's precision.
             values = [0.0 if abs(x) < FLUSH_TO_ZERO else x for x in values]
         return values
-
-    def _pwm(self, j: int, f: float) -> int:
-        if abs(f) <= ZERO_THRUST_N:
-            return self._neutral
-        p = self.curve.pwm_from_thrust_scalar(-f if self._reversed[j] else f)
-        return round(min(max(p, self._pwm_lo), self._pwm_hi))
 
     def _report_bug(self, what: str) -> None:
         now = time.monotonic()
@@ -143,63 +176,53 @@ class Allocator:
     def allocate(self, tau_d: Sequence[float] | npt.ArrayLike) -> Allocation:
         """Allocate the demanded wrench ``tau_d`` = [X, Y, Z, K, M, N] (N, N·m).
 
+        Each subsystem produces ``subsystem_scales[k]`` times its demand on its DOFs, along the
+        demand's direction. With ``compensate_coupling`` that demand is the compensated one
+        (tau_d on the DOFs minus what earlier subsystems' thrusters produce there), and
+        ``tau_feasible`` on those DOFs is stage 1's output for it plus that contribution: so a
+        later subsystem with scale 1 gives exactly tau_d on its DOFs in ``tau_achieved``.
+
         Raises :class:`AllocatorError` for NaN/inf or a wrong length (no thrust is computed).
         """
-        tau = self._parse(tau_d)
-        n = len(self._lo)
-        f_all = [0.0] * n
-        tau_f = [0.0] * 6
-        scales: list[float] = []
-        accepted = True
-        back = False
-        for dofs, members, solver in self._subsystems:
-            ans = solver.solve([tau[i] for i in dofs])
-            for j, x in zip(members, ans.thrust_n, strict=True):
-                f_all[j] = x
-            for i, x in zip(dofs, ans.tau_feasible, strict=True):
-                tau_f[i] = x
-            scales.append(ans.scale)
-            accepted = accepted and ans.accepted
-            back = back or ans.bounded_back
-        lo, hi = self._lo, self._hi
-        if not all(a <= x <= b for x, a, b in zip(f_all, lo, hi, strict=True)):
-            # Unreachable unless there is a bug: keep the promise anyway, along the direction.
-            self._report_bug("thrust outside its bounds")
-            lam = min([b / x if x > 0 else a / x for x, a, b in zip(f_all, lo, hi, strict=True)
-                       if x != 0 and math.isfinite(x)] + [1.0])
-            f_all = [x * lam if math.isfinite(x) else 0.0 for x in f_all]
-            f_all = [min(max(x, a), b) for x, a, b in zip(f_all, lo, hi, strict=True)]
-            scales = [s * lam for s in scales]
-            back = True
-        return self._result(tau, tau_f, f_all, scales, accepted, back)
+        return self._fast(tau_d)
 
-    def _result(self, tau: list[float], tau_f: list[float], f_all: list[float],
-                scales: list[float], accepted: bool, back: bool) -> Allocation:
-        neutral = self._neutral
-        pwm_list = [self._pwm(j, x) if x != 0.0 else neutral for j, x in enumerate(f_all)]
-        up_span, down_span = self._pwm_hi - neutral, neutral - self._pwm_lo
-        norm = [(p - neutral) / (up_span if p >= neutral else down_span) for p in pwm_list]
-        thrust = np.array(f_all)
-        achieved = self._b @ thrust
-        demanded = np.array(tau)
-        return Allocation(
-            thrust_n=thrust,
-            pwm_us=np.array(pwm_list, dtype=np.int64),
-            command_norm=np.array(norm),
-            tau_demanded=demanded,
-            tau_feasible=np.array(tau_f),
-            tau_achieved=achieved,
-            tau_unallocated=demanded - achieved,
-            scale=min(scales, default=1.0),
-            subsystem_scales=tuple(scales),
-            feasible=accepted,
-            saturated_upper=thrust >= self._sat_hi,
-            saturated_lower=thrust <= self._sat_lo,
-            bounded_back=back,
-        )
+    def _guarded(self, tau: list[float], f_all: list[float], tau_f: list[float],
+                 scales: list[float], accepted: bool) -> Allocation:
+        # Unreachable unless there is a bug: keep the promise anyway, along the direction.
+        self._report_bug("thrust outside its bounds")
+        lo, hi = self.f_min_n.tolist(), self.f_max_n.tolist()
+        lam = min([b / x if x > 0 else a / x for x, a, b in zip(f_all, lo, hi, strict=True)
+                   if x != 0 and math.isfinite(x)] + [1.0])
+        f = [x * lam if math.isfinite(x) else 0.0 for x in f_all]
+        f = [min(max(x, a), b) for x, a, b in zip(f, lo, hi, strict=True)]
+        return Allocation.from_plain(self._out, f, self._pwm.pwm_list(f), tau, tau_f,
+                                     tuple(s * lam for s in scales), accepted, True)
 
     def neutral(self) -> Allocation:
         """Zero thrust on every thruster, neutral PWM (disarmed, failsafe)."""
-        zeros6 = [0.0] * 6
-        return self._result(zeros6, zeros6, [0.0] * len(self._lo),
-                            [1.0] * len(self._subsystems), True, False)
+        return self._neutral_result
+
+    def allocate_batch(self, tau: npt.ArrayLike) -> BatchAllocation:
+        """Allocate N wrenches at once (``tau`` of shape (N, 6), N·m and N), vectorised.
+
+        Row i is what :meth:`allocate` gives for ``tau[i]`` (to rounding; PWM and flags equal);
+        the same bounds guarantee holds. Raises :class:`AllocatorError` for a wrong shape or
+        any NaN/inf (naming the first bad row); the input is never modified.
+        """
+        if isinstance(tau, str | bytes):
+            raise AllocatorError("wrenches are an (N, 6) array of numbers, not a string")
+        try:
+            t = np.array(tau, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise AllocatorError(f"wrenches are an (N, 6) array of numbers: {exc}") from exc
+        if t.ndim != 2 or t.shape[1] != len(DOF_NAMES):
+            raise AllocatorError(f"wrenches must have shape (N, 6), got {t.shape}")
+        bad = ~np.isfinite(t).all(axis=1)
+        if bad.any():
+            raise AllocatorError(f"wrench row {int(np.argmax(bad))} holds NaN or inf")
+        t[np.abs(t) < FLUSH_TO_ZERO] = 0.0
+        result = allocate_rows(t, self._solvers, self._dofs, self._members, self._couplings,
+                               self.f_min_n, self.f_max_n, self._out.b, self._pwm)
+        if result.guard_rows:
+            self._report_bug(f"thrust outside its bounds in {result.guard_rows} batch rows")
+        return result.allocation

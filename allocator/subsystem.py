@@ -1,14 +1,14 @@
 """One subsystem's allocation: stage 1, stage 2 and the bounds guard, precomputed at construction.
 
-For small subsystems (d <= 3 DOFs, full rank, a null space of dimension <= 1) the per-call path
-is unrolled plain-Python float arithmetic: at this size numpy's per-call overhead (about 1 µs per
-operation) costs far more than the arithmetic itself (measured in bench/allocator.py). Larger
-subsystems use the same algorithm through numpy.
+Small subsystems (d <= 3 DOFs, full rank, a null space of dimension <= 1) run a plain-float
+kernel specialised to the modes (``allocator.kernels``); larger ones run the same algorithm
+through numpy (:meth:`SubsystemSolver._solve_general`).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -16,15 +16,18 @@ import numpy.typing as npt
 
 from allocator.distribution import BoundedMinNorm, weighted_pinv
 from allocator.feasibility import ZonotopeFacets, garus_tau_max, symmetric_limits
+from allocator.kernels import (
+    BOUNDED_BACK_RTOL,
+    Kernel,
+    KernelAnswer,
+    SmallPlan,
+    garus_sigma,
+    make_small_kernel,
+)
 from allocator.modes import Distribution, Feasibility
 
 __all__ = ["BOUNDED_BACK_RTOL", "SubsystemAnswer", "SubsystemSolver"]
 
-#: A guard scale-back smaller than this (relative) is rounding at a vertex, not a real overshoot.
-BOUNDED_BACK_RTOL = 1e-9
-# A facet only limits a ray moving towards it; below this c·u (|u| <= 1) the ray runs along it
-# and rounding noise would otherwise divide h by ~0.
-_TOWARDS = 1e-14
 _FAST_MAX_DOFS = 3
 _FAST_MAX_FACETS = 24
 
@@ -55,10 +58,21 @@ def _box_limit(f: list[float], lb: list[float], ub: list[float]) -> float:
     return lam
 
 
-def _pad3(rows: npt.NDArray[np.float64]) -> list[tuple[float, float, float]]:
+def _pad3(rows: npt.NDArray[np.float64]) -> tuple[tuple[float, float, float], ...]:
     out = np.zeros((rows.shape[0], 3))
     out[:, : rows.shape[1]] = rows
-    return [(a, b, c) for a, b, c in out.tolist()]
+    return tuple((a, b, c) for a, b, c in out.tolist())
+
+
+def _facet_pairs(facets: ZonotopeFacets) -> tuple[tuple[float, float, float, float, float], ...]:
+    """(c, h(c), h(-c)) per normal c; ZonotopeFacets lists each normal and then its opposite."""
+    normals, offsets = facets.normals, facets.offsets
+    half = normals.shape[0] // 2
+    if normals.shape[0] % 2 == 0 and np.array_equal(normals[half:], -normals[:half]):
+        return tuple((*c, h, g) for c, h, g in zip(_pad3(normals[:half]), offsets[:half].tolist(),
+                                                    offsets[half:].tolist(), strict=True))
+    # No opposite: that side never limits (h = inf).
+    return tuple((*c, h, math.inf) for c, h in zip(_pad3(normals), offsets.tolist(), strict=True))
 
 
 class SubsystemSolver:
@@ -81,148 +95,63 @@ class SubsystemSolver:
         k = self.min_norm.null.shape[1]
         self.fast = (self.n > 0 and self.d <= _FAST_MAX_DOFS and self.facets.basis is None
                      and k <= 1 and self.facets.normals.shape[0] <= _FAST_MAX_FACETS)
+        self.plan: SmallPlan | None = None
+        self.kernel: Kernel
         if self.fast:
-            self._facets3 = [(*c, h) for c, h in zip(_pad3(self.facets.normals),
-                                                      self.facets.offsets.tolist(), strict=True)]
-            self._pinv3 = _pad3(self.pinv)
-            self._g3 = _pad3(self.min_norm.pinv)
-            self._null: list[float] | None = self.min_norm.null[:, 0].tolist() if k == 1 else None
-            self._root_w: list[float] = self.min_norm.root_w.tolist()
-            self._lb_g: list[float] = self.min_norm.lb.tolist()
-            self._ub_g: list[float] = self.min_norm.ub.tolist()
-            self._empty_gap = 1e-9 * self.min_norm.box_scale
+            mn = self.min_norm
+            root_w = mn.root_w.tolist()
+            tm = [*self.tau_max, 1.0, 1.0]  # padded axes have no demand, any tau_max > 0 will do
+            self.plan = SmallPlan(
+                d=self.d, n=self.n, feasibility=feasibility, distribution=distribution,
+                facet_pairs=_facet_pairs(self.facets),
+                tau_max=(tm[0], tm[1], tm[2]),
+                pinv_rows=_pad3(self.pinv), g_rows=_pad3(mn.pinv),
+                null=tuple(mn.null[:, 0].tolist()) if k == 1 else None,
+                root_w=None if all(r == 1.0 for r in root_w) else tuple(root_w),
+                lb_g=tuple(mn.lb.tolist()), ub_g=tuple(mn.ub.tolist()),
+                empty_gap=1e-9 * mn.box_scale, lb=tuple(self.lb), ub=tuple(self.ub))
+            self.kernel = make_small_kernel(self.plan)
+        elif self.n == 0:
+            self.kernel = self._solve_empty
+        else:
+            self.kernel = self._solve_general
 
-    # -- stage 1 ---------------------------------------------------------------------------
-    def _exact_limit(self, u: list[float]) -> float:
-        """Largest c (inf if unbounded) with c·u attainable."""
-        if not self.fast:
-            return float(self.facets.limit_batch(np.array(u)[None, :])[0])
-        u0, u1, u2 = [*u, 0.0, 0.0][:3]
-        limit = math.inf
-        for c0, c1, c2, h in self._facets3:
-            ct = c0 * u0 + c1 * u1 + c2 * u2
-            if ct > _TOWARDS:
-                r = h / ct
-                if r < limit:
-                    limit = r
-        return max(limit, 0.0)
+    def solve(self, tau: list[float]) -> SubsystemAnswer:
+        """Allocate one demand (finite floats, length d) to this subsystem's thrusters."""
+        return SubsystemAnswer(*self.kernel(tau))
 
+    def _solve_empty(self, tau: Sequence[float]) -> KernelAnswer:
+        ok = max(map(abs, tau), default=0.0) == 0.0
+        scale = 1.0 if ok else 0.0
+        return [], [0.0] * self.d, scale, ok, scale, False
+
+    # -- the general (numpy) path ------------------------------------------------------------
     def _stage1(self, u: list[float], m: float) -> tuple[float, bool]:
         """Magnitude c with tau_f = c·u, and whether the demand was accepted unscaled."""
         if self.feasibility is Feasibility.NONE:
             return m, True
         if self.feasibility is Feasibility.GARUS:
-            sigma_u = 0.0
-            for ui, tm in zip(u, self.tau_max, strict=True):
-                if ui != 0.0:
-                    sigma_u += abs(ui) / tm if tm > 0.0 else math.inf
+            sigma_u = garus_sigma(u, self.tau_max)
             if sigma_u * m <= 1.0:  # eq. (6)
                 return m, True
             return 1.0 / sigma_u, False  # eq. (8) without its division by tau_d1
-        limit = self._exact_limit(u)
+        limit = max(float(self.facets.limit_batch(np.array(u)[None, :])[0]), 0.0)
         return (m, True) if limit >= m else (limit, False)
 
-    # -- stage 2 ---------------------------------------------------------------------------
-    def _pinv(self, u: list[float]) -> list[float]:
-        if not self.fast:
-            return (self.pinv @ np.array(u)).tolist()  # type: ignore[no-any-return]
-        u0, u1, u2 = [*u, 0.0, 0.0][:3]
-        return [p0 * u0 + p1 * u1 + p2 * u2 for p0, p1, p2 in self._pinv3]
-
-    def _min_norm(self, tau: list[float]) -> list[float] | None:
-        if not self.fast:
-            f = self.min_norm.solve(np.array(tau))
-            return None if f is None else f.tolist()
-        t0, t1, t2 = [*tau, 0.0, 0.0][:3]
-        g0 = [p0 * t0 + p1 * t1 + p2 * t2 for p0, p1, p2 in self._g3]
-        nv = self._null
-        if nv is None:
-            for g, low, up in zip(g0, self._lb_g, self._ub_g, strict=True):
-                if not low <= g <= up:
-                    return None
-        else:
-            # f = g0 + alpha·n; each bound gives an interval for alpha, and since g0 ⟂ n the
-            # minimum norm is alpha = 0 clipped into their intersection.
-            lo, hi = -math.inf, math.inf
-            for g, v, low, up in zip(g0, nv, self._lb_g, self._ub_g, strict=True):
-                if -1e-15 <= v <= 1e-15:
-                    if not low <= g <= up:
-                        return None
-                    continue
-                a, b = (low - g) / v, (up - g) / v
-                if a > b:
-                    a, b = b, a
-                if a > lo:
-                    lo = a
-                if b < hi:
-                    hi = b
-            if lo > hi:
-                if lo - hi > self._empty_gap:
-                    return None
-                alpha = 0.5 * (lo + hi)
-            else:
-                alpha = 0.0 if lo <= 0.0 <= hi else (lo if lo > 0.0 else hi)
-            g0 = [g + alpha * v for g, v in zip(g0, nv, strict=True)]
-        return [g / r for g, r in zip(g0, self._root_w, strict=True)]
-
-    def _solve_fast(self, tau: list[float], m: float) -> SubsystemAnswer:
-        """solve() for small subsystems: the same steps, unrolled on plain floats."""
-        u0, u1, u2 = ([x / m for x in tau] + [0.0, 0.0])[:3]
-        feas = self.feasibility
-        accepted = True
-        c = m
-        if feas is Feasibility.EXACT:
-            limit = math.inf
-            for a0, a1, a2, h in self._facets3:
-                ct = a0 * u0 + a1 * u1 + a2 * u2
-                if ct > _TOWARDS:
-                    r = h / ct
-                    if r < limit:
-                        limit = r
-            if limit < m:
-                c, accepted = max(limit, 0.0), False
-        elif feas is Feasibility.GARUS:
-            c, accepted = self._stage1([u0, u1, u2][: self.d], m)
-        t0, t1, t2 = u0 * c, u1 * c, u2 * c
-        tau_f = [t0, t1, t2][: self.d]
-        s1 = c / m
-        lb, ub = self.lb, self.ub
-        f = self._min_norm(tau_f) if self.distribution is Distribution.MIN_NORM else None
-        if f is not None:
-            lam = 1.0
-            for x, lo, hi in zip(f, lb, ub, strict=True):
-                if x > hi:
-                    lam = min(lam, hi / x)
-                elif x < lo:
-                    lam = min(lam, lo / x)
-            scale = s1 * lam
-            back = lam < 1.0 - BOUNDED_BACK_RTOL
-        else:
-            f = [p0 * u0 + p1 * u1 + p2 * u2 for p0, p1, p2 in self._pinv3]
-            limit = _box_limit(f, lb, ub)
-            lam = c if c < limit else limit
-            scale = lam / m
-            back = limit < c * (1.0 - BOUNDED_BACK_RTOL)
-        f = [min(max(x * lam, lo), hi) for x, lo, hi in zip(f, lb, ub, strict=True)]
-        return SubsystemAnswer(f, tau_f, s1, accepted, scale, back)
-
-    # -- the whole subsystem ---------------------------------------------------------------
-    def solve(self, tau: list[float]) -> SubsystemAnswer:
-        """Allocate one demand (finite floats, length d) to this subsystem's thrusters."""
+    def _solve_general(self, tau: Sequence[float]) -> KernelAnswer:
         m = max(map(abs, tau), default=0.0)
-        if m == 0.0 or self.n == 0:
-            ok = m == 0.0
-            scale = 1.0 if ok else 0.0
-            return SubsystemAnswer([0.0] * self.n, [0.0] * self.d, scale, ok, scale, False)
-        if self.fast:
-            return self._solve_fast(tau, m)
+        if m == 0.0:
+            return [0.0] * self.n, [0.0] * self.d, 1.0, True, 1.0, False
         # Work on the unit-max direction so that 1e300-sized demands neither overflow nor lose
         # their direction; every stage is homogeneous in the demand's magnitude.
         u = [x / m for x in tau]
         c, accepted = self._stage1(u, m)
         s1 = c / m
         tau_f = [x * c for x in u]
-        f = self._min_norm(tau_f) if self.distribution is Distribution.MIN_NORM else None
+        f: list[float] | None = None
+        if self.distribution is Distribution.MIN_NORM:
+            sol = self.min_norm.solve(np.array(tau_f))
+            f = None if sol is None else sol.tolist()
         if f is not None:
             lam = min(1.0, _box_limit(f, self.lb, self.ub))
             scale = s1 * lam
@@ -230,11 +159,11 @@ class SubsystemSolver:
         else:
             # Pseudo-inverse (chosen, or the fallback for an unattainable pass-through demand):
             # along the direction, then scaled back inside the box. Never clipped per thruster.
-            f = self._pinv(u)
+            f = (self.pinv @ np.array(u)).tolist()
             limit = _box_limit(f, self.lb, self.ub)
             lam = min(c, limit)
             scale = lam / m
             back = limit < c * (1.0 - BOUNDED_BACK_RTOL)
         # After the scaling only rounding is left to remove (an ulp or so past a bound).
         f = [min(max(x * lam, lo), hi) for x, lo, hi in zip(f, self.lb, self.ub, strict=True)]
-        return SubsystemAnswer(f, tau_f, s1, accepted, scale, back)
+        return f, tau_f, s1, accepted, scale, back

@@ -112,9 +112,11 @@ class CurveAtVoltage:
         elif f_n >= fs[-1]:
             p = ps[-1]
         else:
-            i = bisect.bisect_left(fs, f_n)
-            t = (f_n - fs[i - 1]) / (fs[i] - fs[i - 1])
-            p = ps[i - 1] + t * (ps[i] - ps[i - 1])
+            # np.interp's arithmetic (slope · offset + start), so that this agrees with
+            # pwm_from_thrust to the last bit.
+            i = bisect.bisect_right(fs, f_n)
+            slope = (ps[i] - ps[i - 1]) / (fs[i] - fs[i - 1])
+            p = slope * (f_n - fs[i - 1]) + ps[i - 1]
         return p
 
     def pwm_from_thrust(self, f_n: npt.ArrayLike) -> FloatArray:

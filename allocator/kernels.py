@@ -1,0 +1,261 @@
+"""Per-call solvers for small subsystems, generated once per subsystem and modes.
+
+At this size (d <= 3 DOFs, a few thrusters) numpy's per-call overhead (about 1 µs per operation)
+and even Python's own loop and call overhead cost far more than the arithmetic, so a subsystem's
+stage 1, stage 2 and bounds guard are emitted as straight-line Python source with its constants
+written in as literals (``repr`` of a float reads back the same float), the mode decided, the
+facets unrolled in ± pairs (one dot product serves a facet and its opposite), zero coefficients
+and unit weights dropped — and compiled with ``exec``, as ``dataclasses`` and ``namedtuple`` do.
+``allocator.fast_path`` inlines the same lines into one whole-allocation function. Measured in
+bench/allocator.py; the batch path (``allocator.batch``) repeats the same order of operations.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+from allocator.modes import Distribution, Feasibility
+
+__all__ = ["BOUNDED_BACK_RTOL", "NULL_TINY", "TOWARDS", "Kernel", "KernelAnswer", "SmallPlan",
+           "compile_function", "emit_subsystem", "garus_sigma", "lit", "make_small_kernel"]
+
+#: A guard scale-back smaller than this (relative) is rounding at a vertex, not a real overshoot.
+BOUNDED_BACK_RTOL = 1e-9
+#: A facet only limits a ray moving towards it; below this c·u (|u| <= 1) the ray runs along it
+#: and rounding noise would otherwise divide h by ~0.
+TOWARDS = 1e-14
+#: Null-vector components at or below this are taken as 0 (the bound does not involve alpha).
+NULL_TINY = 1e-15
+
+# (thrust per member, stage-1 wrench on the subsystem's DOFs, stage-1 scale, accepted unscaled,
+#  final scale along the demand, bounded back by the guard)
+KernelAnswer = tuple[list[float], list[float], float, bool, float, bool]
+Kernel = Callable[[Sequence[float]], KernelAnswer]
+Row3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class SmallPlan:
+    """Constants of one full-rank subsystem with d <= 3 and a null space of dimension <= 1.
+
+    Matrices are padded to three columns with zeros. ``g_rows``/``null``/``lb_g``/``ub_g`` are in
+    weight-scaled coordinates (bounds widened by BOX_RELAX); ``root_w`` is None when every weight
+    is 1.
+    """
+
+    d: int
+    n: int
+    feasibility: Feasibility
+    distribution: Distribution
+    facet_pairs: tuple[tuple[float, float, float, float, float], ...]  # (c, h(c), h(-c))
+    tau_max: Row3  # Garus' tau_i^max, padded with 1.0
+    pinv_rows: tuple[Row3, ...]
+    g_rows: tuple[Row3, ...]
+    null: tuple[float, ...] | None
+    root_w: tuple[float, ...] | None
+    lb_g: tuple[float, ...]
+    ub_g: tuple[float, ...]
+    empty_gap: float
+    lb: tuple[float, ...]
+    ub: tuple[float, ...]
+
+
+def garus_sigma(u: Sequence[float], tau_max: Sequence[float]) -> float:
+    """Eq. (6)'s sum on the unit direction; inf when a demanded axis has tau_max 0."""
+    total = 0.0
+    for ui, tm in zip(u, tau_max, strict=True):
+        if ui != 0.0:
+            total += abs(ui) / tm if tm > 0.0 else math.inf
+    return total
+
+
+def lit(x: float) -> str:
+    """A Python expression for the float ``x`` that evaluates to exactly ``x``."""
+    x = float(x)
+    if math.isfinite(x):
+        return repr(x)
+    return "inf" if x > 0 else "-inf"
+
+
+def _dot(coefs: Sequence[float], names: Sequence[str]) -> str:
+    """c0*n0 + c1*n1 + ... in that order; exact-zero terms dropped (they add nothing)."""
+    terms = [f"{lit(c)} * {v}" for c, v in zip(coefs, names, strict=False) if c != 0.0]
+    return " + ".join(terms) if terms else "0.0"
+
+
+class _Lines:
+    def __init__(self) -> None:
+        self.lines: list[str] = []
+        self.depth = 0
+
+    def __call__(self, text: str) -> None:
+        self.lines.append("    " * self.depth + text)
+
+
+def emit_subsystem(p: SmallPlan, demand: Sequence[str], f_out: Sequence[str],
+                   tf_out: Sequence[str], tag: str, depth: int) -> list[str]:
+    """Source lines: the demand expressions → thrust, stage-1 wrench and flags.
+
+    Binds the names in ``f_out`` (n), ``tf_out`` (d) and ``s1_<tag>``, ``ok_<tag>`` (accepted
+    unscaled), ``sc_<tag>`` (final scale) and ``bb_<tag>`` (bounded back); other names it uses
+    are scratch. ``inf`` and ``garus_sigma`` must be in the function's globals.
+    """
+    w = _Lines()
+    w.depth = depth
+    d, n = p.d, p.n
+    t = [f"t{i}" for i in range(d)]
+    u = [f"u{i}" for i in range(d)]
+    x = [f"x{j}" for j in range(n)]
+    for name, expr in zip(t, demand, strict=True):
+        w(f"{name} = {expr}")
+    w("m = max(" + ", ".join(f"abs({v})" for v in t) + ")" if d > 1 else f"m = abs({t[0]})")
+    w("if m == 0.0:")
+    w.depth += 1
+    for name in (*f_out, *tf_out):
+        w(f"{name} = 0.0")
+    w(f"s1_{tag} = sc_{tag} = 1.0")
+    w(f"ok_{tag} = True")
+    w(f"bb_{tag} = False")
+    w.depth -= 1
+    w("else:")
+    w.depth += 1
+    # The unit-max direction: 1e300-sized demands neither overflow nor lose their direction.
+    for ui, ti in zip(u, t, strict=True):
+        w(f"{ui} = {ti} / m")
+    w(f"ok_{tag} = True")
+    w("c = m")
+    if p.feasibility is Feasibility.EXACT:
+        w("limit = inf")
+        for a0, a1, a2, h_plus, h_minus in p.facet_pairs:
+            w(f"ct = {_dot((a0, a1, a2), u)}")
+            w(f"if ct > {lit(TOWARDS)}:")
+            w(f"    r = {lit(h_plus)} / ct")
+            w("    if r < limit:")
+            w("        limit = r")
+            if math.isfinite(h_minus):
+                w(f"elif ct < {lit(-TOWARDS)}:")
+                w(f"    r = {lit(h_minus)} / -ct")
+                w("    if r < limit:")
+                w("        limit = r")
+        w("if limit < m:")
+        w(f"    c, ok_{tag} = (limit if limit > 0.0 else 0.0), False")
+    elif p.feasibility is Feasibility.GARUS:
+        if all(tm > 0.0 for tm in p.tau_max[:d]):
+            w("sigma = " + " + ".join(f"abs({ui}) / {lit(tm)}" for ui, tm in zip(u, p.tau_max,
+                                                                                 strict=False)))
+        else:
+            w(f"sigma = garus_sigma(({', '.join(u)},), ({', '.join(map(lit, p.tau_max[:d]))},))")
+        w("if sigma * m > 1.0:  # eq. (6) fails: eq. (8) without its division by tau_d1")
+        w(f"    c, ok_{tag} = 1.0 / sigma, False")
+    w(f"s1_{tag} = c / m")
+    for name, ui in zip(tf_out, u, strict=True):
+        w(f"{name} = {ui} * c")
+    bounds = list(zip(p.lb, p.ub, strict=True))
+    if p.distribution is Distribution.MIN_NORM:
+        _emit_min_norm(w, p, tf_out, x)
+        w("if mn:")
+        w.depth += 1
+        w("lam = 1.0")
+        for xj, (lo, hi) in zip(x, bounds, strict=True):
+            w(f"if {xj} > {lit(hi)}:")
+            w(f"    r = {lit(hi)} / {xj}")
+            w("    if r < lam:")
+            w("        lam = r")
+            w(f"elif {xj} < {lit(lo)}:")
+            w(f"    r = {lit(lo)} / {xj}")
+            w("    if r < lam:")
+            w("        lam = r")
+        w(f"sc_{tag} = s1_{tag} * lam")
+        w(f"bb_{tag} = lam < {lit(1.0 - BOUNDED_BACK_RTOL)}")
+        w.depth -= 1
+        w("else:")
+        w.depth += 1
+    # Pseudo-inverse (chosen, or the fallback for an unattainable pass-through demand): along
+    # the direction, then scaled back inside the box. Never clipped per thruster.
+    w("limit = inf")
+    for xj, row, (lo, hi) in zip(x, p.pinv_rows, bounds, strict=True):
+        w(f"{xj} = {_dot(row, u)}")
+        w(f"if {xj} > 0.0:")
+        w(f"    r = {lit(hi)} / {xj}")
+        w("    if r < limit:")
+        w("        limit = r")
+        w(f"elif {xj} < 0.0:")
+        w(f"    r = {lit(lo)} / {xj}")
+        w("    if r < limit:")
+        w("        limit = r")
+    w("lam = c if c < limit else limit")
+    w(f"sc_{tag} = lam / m")
+    w(f"bb_{tag} = limit < c * {lit(1.0 - BOUNDED_BACK_RTOL)}")
+    if p.distribution is Distribution.MIN_NORM:
+        w.depth -= 1
+    # After the scaling only rounding is left to remove (an ulp or so past a bound).
+    for name, xj, (lo, hi) in zip(f_out, x, bounds, strict=True):
+        w(f"y = {xj} * lam")
+        w(f"{name} = {lit(lo)} if y < {lit(lo)} else {lit(hi)} if y > {lit(hi)} else y")
+    return w.lines
+
+
+def _emit_min_norm(w: _Lines, p: SmallPlan, tf: Sequence[str], x: Sequence[str]) -> None:
+    """Bounded minimum norm into x (when ``mn`` is true): the interval on the null-space
+    coefficient alpha (f = g0 + alpha·n, g0 ⟂ n, so the minimum is alpha = 0 clipped into the
+    intersection of the bounds' intervals), or the box check when there is no null space."""
+    g = [f"g{j}" for j in range(p.n)]
+    for gj, row in zip(g, p.g_rows, strict=True):
+        w(f"{gj} = {_dot(row, tf)}")
+    box = list(zip(p.lb_g, p.ub_g, strict=True))
+    if p.null is None:
+        w("mn = " + " and ".join(f"{lit(lo)} <= {gj} <= {lit(hi)}"
+                                 for gj, (lo, hi) in zip(g, box, strict=True)))
+        xs = g
+    else:
+        w("mn = True")
+        w("lo = -inf")
+        w("hi = inf")
+        for gj, v, (low, up) in zip(g, p.null, box, strict=True):
+            if -NULL_TINY <= v <= NULL_TINY:
+                w(f"if not {lit(low)} <= {gj} <= {lit(up)}:")
+                w("    mn = False")
+                continue
+            first, second = (up, low) if v < 0.0 else (low, up)
+            w(f"a = ({lit(first)} - {gj}) / {lit(v)}")
+            w("if a > lo:")
+            w("    lo = a")
+            w(f"b = ({lit(second)} - {gj}) / {lit(v)}")
+            w("if b < hi:")
+            w("    hi = b")
+        w("if mn:")
+        w("    if lo > hi:")
+        w(f"        mn = lo - hi <= {lit(p.empty_gap)}")
+        w("        alpha = 0.5 * (lo + hi)")
+        w("    else:")
+        w("        alpha = 0.0 if lo <= 0.0 <= hi else (lo if lo > 0.0 else hi)")
+        xs = [f"({gj} + alpha * {lit(v)})" for gj, v in zip(g, p.null, strict=True)]
+    w("if mn:")
+    roots = p.root_w or (1.0,) * p.n
+    for xj, expr, r in zip(x, xs, roots, strict=True):
+        w(f"    {xj} = {expr}" + ("" if r == 1.0 else f" / {lit(r)}"))
+
+
+def compile_function(lines: Sequence[str], name: str, namespace: dict[str, object],
+                     filename: str) -> Callable[..., object]:
+    """Compile generated source defining ``name`` with ``namespace`` as its globals."""
+    source = "\n".join(lines) + "\n"
+    code = compile(source, filename, "exec")
+    exec(code, namespace)  # our own generated source: numbers from the config, no outside text
+    fn = namespace[name]
+    assert callable(fn)
+    return fn
+
+
+def make_small_kernel(p: SmallPlan) -> Kernel:
+    """The per-call solver for ``p``: demand (d finite floats) → :data:`KernelAnswer`."""
+    f = [f"f{j}" for j in range(p.n)]
+    tf = [f"tf{i}" for i in range(p.d)]
+    lines = ["def kernel(tau):", f"    {', '.join(f'd{i}' for i in range(p.d))}, = tau"]
+    lines += emit_subsystem(p, [f"d{i}" for i in range(p.d)], f, tf, "k", 1)
+    lines.append(f"    return [{', '.join(f)}], [{', '.join(tf)}], s1_k, ok_k, sc_k, bb_k")
+    fn = compile_function(lines, "kernel", {"inf": math.inf, "garus_sigma": garus_sigma},
+                          "<allocator subsystem kernel>")
+    return fn  # type: ignore[return-value]
