@@ -12,13 +12,14 @@
 # links.autopilot                  autopilot link                                    udpout:127.0.0.1:14555
 # links.autopilot_system_id        target system of our output commands              = system_id
 # links.autopilot_component_id     target component of our output commands           1
-# pilot.gcs_system_ids             MANUAL_CONTROL accepted only from these systems   [255]
+# pilot.gcs_system_ids             MANUAL_CONTROL, commands and parameters accepted only from these systems [255]
 # pilot.z_mode                     ardusub (0..1000, 500 neutral) | symmetric (-1000..1000)  ardusub
 # pilot.full_stick.{X,Y,Z,K,M,N}   wrench at full stick, N and N·m                  100 100 80 4 0.2 15
 # pilot.deadzone                   stick deadzone, fraction of full stick (0..0.5)   0.05
 # pilot.expo                       0 linear .. 1 cubic                               0.0
 # allocation.feasibility           exact | garus | none   (parameter ALLOC_FEAS)     exact
 # allocation.distribution          min_norm | pinv        (parameter ALLOC_DIST)     min_norm
+# allocation.compensate_coupling   verticals cancel the roll of a sway (ALLOC_COUPLE) true
 # output.mode                      rc_override | servo | actuator                    rc_override
 # output.rate_hz                   refresh rate, 1..200   (parameter OUT_RATE_HZ)    50
 # output.channels                  channel per thruster; null = 9,10,.. (rc_override) or the vehicle file (servo)
@@ -61,6 +62,7 @@ pilot:
 allocation:
   feasibility: exact
   distribution: min_norm
+  compensate_coupling: true
 
 output:
   mode: rc_override

@@ -97,10 +97,13 @@ class PilotConfig:
 
 @dataclass(frozen=True)
 class AllocationConfig:
-    """Initial allocation modes (live-tunable as ALLOC_FEAS / ALLOC_DIST)."""
+    """Initial allocation modes (live-tunable as ALLOC_FEAS / ALLOC_DIST / ALLOC_COUPLE)."""
 
     feasibility: Feasibility = Feasibility.EXACT
     distribution: Distribution = Distribution.MIN_NORM
+    # later subsystems cancel what earlier ones' thrusters produce in their DOFs (e.g. the
+    # verticals cancel the roll that the horizontals make in a sway)
+    compensate_coupling: bool = True
 
 
 @dataclass(frozen=True)
@@ -289,6 +292,7 @@ def load_service_config(path: str | Path) -> ServiceConfig:
     allocation = AllocationConfig(
         feasibility=al.choice("feasibility", Feasibility, Feasibility.EXACT),
         distribution=al.choice("distribution", Distribution, Distribution.MIN_NORM),
+        compensate_coupling=al.boolean("compensate_coupling", True),
     )
     al.finish()
 

@@ -133,10 +133,11 @@ class _Demo:
         self.live = not args.plain and out.isatty() and os.environ.get("TERM") != "dumb"
         self.labels = thruster_labels(vehicle)
         self.channels = [t.channel for t in vehicle.thrusters]
-        pilot = load_service_config(stack.daemon_config_path).pilot
-        self.mapper = PilotMapper(pilot)
-        self.allocator = Allocator(vehicle, Feasibility(args.feasibility),
-                                   Distribution.MIN_NORM)
+        daemon_config = load_service_config(stack.daemon_config_path)
+        self.mapper = PilotMapper(daemon_config.pilot)
+        self.allocator = Allocator(
+            vehicle, Feasibility(args.feasibility), Distribution.MIN_NORM,
+            compensate_coupling=daemon_config.allocation.compensate_coupling)
         self.dofs = tuple(sorted({i for s in vehicle.subsystems for i in s.dofs}))
         self.station: GroundStation | None = None
         self.title = f"rovalloc demo: {vehicle.name}, stage 1 {args.feasibility} + min_norm"

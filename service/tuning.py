@@ -7,6 +7,7 @@ id                meaning                                    values / unit
 ================  =========================================  =================================
 ALLOC_FEAS        stage-1 feasibility                        0 = none, 1 = garus, 2 = exact
 ALLOC_DIST        stage-2 distribution                       0 = pinv, 1 = min_norm
+ALLOC_COUPLE      cross-coupling compensation                0 = off, 1 = on
 SCALE_X..SCALE_N  per-DOF fraction of the full-stick wrench  0..1 (X Y Z K M N)
 PILOT_DZ          stick deadzone                             0..0.5 of full stick
 PILOT_EXPO        stick expo                                 0 (linear)..1 (cubic)
@@ -96,6 +97,14 @@ def build_specs(config: ServiceConfig, vehicle: Vehicle) -> list[ParamSpec]:
             "Stage-2 distribution: 0 pseudo-inverse, 1 minimum norm inside the bounds",
             choices={c: d.value for c, d in DISTRIBUTION_CODES.items()},
         ),
+        ParamSpec(
+            "ALLOC_COUPLE",
+            1 if config.allocation.compensate_coupling else 0,
+            0,
+            1,
+            "Later subsystems cancel earlier ones' cross-coupling (roll from sway): 0 off, 1 on",
+            choices=_ON_OFF,
+        ),
     ]
     for name, dof in zip(SCALE_NAMES, "XYZKMN", strict=True):
         specs.append(ParamSpec(name, 1.0, 0.0, 1.0, f"Fraction of the full-stick {dof} demand"))
@@ -173,6 +182,7 @@ class AllocatorSpec:
 
     feasibility: Feasibility
     distribution: Distribution
+    compensate_coupling: bool
     supply_voltage_v: float
     enabled: tuple[bool, ...]
     f_min_n: tuple[float, ...]
@@ -185,6 +195,7 @@ def allocator_spec(values: Mapping[str, float], n_thrusters: int) -> AllocatorSp
     return AllocatorSpec(
         feasibility=FEASIBILITY_CODES[int(values["ALLOC_FEAS"])],
         distribution=DISTRIBUTION_CODES[int(values["ALLOC_DIST"])],
+        compensate_coupling=values["ALLOC_COUPLE"] >= 0.5,
         supply_voltage_v=values["SUPPLY_V"],
         enabled=tuple(values[f"THR{i}_ENABLE"] >= 0.5 for i in idx),
         f_min_n=tuple(values[f"THR{i}_FMIN"] for i in idx),
@@ -197,6 +208,7 @@ def spec_values(spec: AllocatorSpec) -> dict[str, float]:
     values = {
         "ALLOC_FEAS": float(_code_of(FEASIBILITY_CODES, spec.feasibility)),
         "ALLOC_DIST": float(_code_of(DISTRIBUTION_CODES, spec.distribution)),
+        "ALLOC_COUPLE": 1.0 if spec.compensate_coupling else 0.0,
         "SUPPLY_V": spec.supply_voltage_v,
     }
     for i, (on, f_min, f_max) in enumerate(
@@ -220,6 +232,7 @@ def build_allocator(vehicle: Vehicle, spec: AllocatorSpec) -> Allocator:
         distribution=spec.distribution,
         enabled=spec.enabled,
         supply_voltage_v=spec.supply_voltage_v,
+        compensate_coupling=spec.compensate_coupling,
     )
 
 

@@ -51,7 +51,8 @@ def test_demo_runs_to_completion_and_writes_the_plot(tmp_path: Path, vehicle: Ve
     pilot = load_service_config(out.parent / "demo-run" / "daemon.yaml").pilot
     saturating = next(k for k, p in enumerate(SCRIPT) if p.x == 1000 and p.r == 1000)
     p = SCRIPT[saturating]
-    want = Allocator(vehicle).allocate(PilotMapper(pilot).wrench(p.x, p.y, p.z, p.r).copy())
+    tau_d = PilotMapper(pilot).wrench(p.x, p.y, p.z, p.r).copy()
+    want = Allocator(vehicle, compensate_coupling=True).allocate(tau_d)
     assert want.scale < 0.95
     shown = re.search(r"scale ([\d.]+)", phase_lines[saturating])
     assert shown is not None and float(shown.group(1)) == pytest.approx(want.scale, abs=0.006)

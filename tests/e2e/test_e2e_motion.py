@@ -52,7 +52,7 @@ def _check_translation(gcs: MavPeer, stack: LoopbackStack, vehicle: Vehicle,
                        axis: int) -> float:
     """Fly `sticks`; check it accelerates along `axis` and settles at the balance speed."""
     tau_d = demanded(stack, *sticks)
-    want = Allocator(vehicle).allocate(tau_d)
+    want = Allocator(vehicle, compensate_coupling=True).allocate(tau_d)
     assert want.feasible and abs(tau_d[axis]) > 1.0
     flight = fly(gcs, vehicle.n_thrusters, sticks, SETTLE_S)
     last = flight.window(1.0)

@@ -37,7 +37,7 @@ def test_output_mode_end_to_end(start_stack, gcs_for, sim_peer_for, vehicle: Veh
     gcs = gcs_for(stack)
     sim = sim_peer_for(stack)
     arm(gcs)
-    want = Allocator(vehicle).allocate(demanded(stack, *STICKS))
+    want = Allocator(vehicle, compensate_coupling=True).allocate(demanded(stack, *STICKS))
     assert np.count_nonzero(want.pwm_us != vehicle.pwm_neutral_us) == vehicle.n_thrusters
 
     heartbeat = sim.recv("HEARTBEAT", 3.0)  # the simulator impersonates the flavour asked for

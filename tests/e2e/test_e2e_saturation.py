@@ -38,7 +38,8 @@ def _set_feasibility(gcs: MavPeer, feasibility: Feasibility) -> None:
 def _applied_direction(gcs: MavPeer, vehicle: Vehicle, tau_d: np.ndarray,
                        feasibility: Feasibility) -> tuple[np.ndarray, float]:
     """Fly the sticks until the daemon's scale is the new mode's, then the mean TAU_B."""
-    want = Allocator(vehicle, feasibility, Distribution.MIN_NORM).allocate(tau_d)
+    want = Allocator(vehicle, feasibility, Distribution.MIN_NORM,
+                     compensate_coupling=True).allocate(tau_d)
     for _ in range(20):
         flight = fly(gcs, vehicle.n_thrusters, STICKS, 1.0)
         if flight.named.get("ALLOC_SCL", -1.0) == pytest.approx(want.scale, abs=1e-3):

@@ -320,7 +320,9 @@ def expected_allocation(
     feasibility: Feasibility = Feasibility.EXACT,
     **kwargs: Any,
 ) -> Allocation:
-    """The allocation the daemon should command for tau, via the public allocator API."""
+    """The allocation the daemon should command for tau, via the public allocator API
+    (with the daemon's default cross-coupling compensation unless told otherwise)."""
+    kwargs.setdefault("compensate_coupling", True)
     allocator = Allocator(vehicle, feasibility, Distribution.MIN_NORM, **kwargs)
     return allocator.allocate(np.asarray(tau, dtype=float))
 

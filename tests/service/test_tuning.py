@@ -34,9 +34,10 @@ def registry(tmp_path: Path) -> ParameterRegistry:
 def test_names_fit_mavlink_and_defaults(registry: ParameterRegistry) -> None:
     names = registry.names()
     assert all(len(n) <= 16 for n in names)
-    assert len(names) == 2 + 6 + 5 + 3 * 6
+    assert len(names) == 3 + 6 + 5 + 3 * 6
     values = registry.snapshot()
     assert values["ALLOC_FEAS"] == 2 and values["ALLOC_DIST"] == 1
+    assert values["ALLOC_COUPLE"] == 1
     assert values["THR1_FMAX"] == pytest.approx(51.4)
     assert values["THR1_FMIN"] == pytest.approx(-39.9)
     assert values["SUPPLY_V"] == 16.0 and values["OUT_RATE_HZ"] == 50.0
