@@ -134,6 +134,10 @@ class Allocation:
             a = self._cache["pwm_us"] = _frozen(self._d[2], np.int64)
         return a  # type: ignore[no-any-return]
 
+    def pwm_list(self) -> list[int]:
+        """``pwm_us`` as a new list of ints, without building the array (output encoders)."""
+        return list(self._d[2])
+
     @property
     def command_norm(self) -> FloatArray:
         """(n,) (pwm - neutral) / span of that side, in [-1, 1]."""

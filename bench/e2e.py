@@ -12,12 +12,14 @@ allocation, no asyncio). Both are driven by the same code.
 
 Matching: the sticks cycle through K phases (x = -500 + 25·k, r = 200), so consecutive inputs
 always command different PWMs. A calibration pass sends each phase once and records the payload
-bytes each target answers with, giving payload → phase. During a run every received
-RC_CHANNELS_OVERRIDE is looked up: phase k belongs to the latest input sent with phase k; the
-first frame for an input gives its latency, later ones (the daemon's refresh frames at
-output.rate_hz repeat the command in force) are counted as repeats. K = 40 phases covers 40 ms
-at 1000 Hz, far above any latency seen. An input with no frame by the end of the segment (plus
-0.3 s) is lost. The daemon's calibrated payloads are also checked against the public allocator.
+bytes each target answers with, giving payload → phase. Both relays answer in input order (one
+socket each way, loopback keeps order), so a received RC_CHANNELS_OVERRIDE of phase k belongs
+to the first unmatched input of phase k at or after the last matched one; a frame with the same
+phase as the last match is a repeat (the daemon's refresh frames at output.rate_hz repeat the
+command in force), and inputs skipped over are lost. Any stall is tolerated as long as fewer
+than K consecutive answers go missing. Frames not in the table (neutral in failsafe between
+segments) are counted as unknown. The daemon's payloads are also checked against the public
+allocator.
 
 Order: per rate, floor and daemon alternate twice (ABAB) so machine drift cancels, each segment
 with a one-second warm-up that is not measured. CPU comes from /proc/<pid>/schedstat (ns on CPU)
@@ -59,7 +61,7 @@ from tests.integration.procs import (  # noqa: E402
 
 K = 40
 RATES_HZ = (50, 400, 1000)
-MEASURE_S = {50: 8.0, 400: 5.0, 1000: 5.0}  # per segment; two segments per target and rate
+MEASURE_S = {50: 10.0, 400: 6.0, 1000: 6.0}  # per segment; two segments per target and rate
 WARMUP_S = 1.0
 HOLD_S = 10.0
 TAIL_S = 0.3
@@ -95,6 +97,7 @@ class Segment:
     unknown: int
     cpu_s: float
     wall_s: float
+    sent_total: int  # with the warm-up
     rx_queue_max_b: int = 0
 
 
@@ -111,6 +114,12 @@ def cpu_ns(pid: int) -> int:
     return int(Path(f"/proc/{pid}/schedstat").read_text().split()[0])
 
 
+def steal_s() -> float:
+    """CPU time the hypervisor gave to others, summed over our CPUs (/proc/stat), in s."""
+    fields = Path("/proc/stat").read_text().split("\n", 1)[0].split()
+    return int(fields[8]) / os.sysconf("SC_CLK_TCK") if len(fields) > 8 else 0.0
+
+
 def proc_status_kb(pid: int, key: str) -> int:
     for line in Path(f"/proc/{pid}/status").read_text().splitlines():
         if line.startswith(key + ":"):
@@ -118,14 +127,14 @@ def proc_status_kb(pid: int, key: str) -> int:
     return 0
 
 
-def udp_rx_queue_b(port: int) -> int:
-    """Bytes waiting in the receive queue of the 127.0.0.1 UDP socket bound to `port`."""
+def udp_socket_info(port: int) -> tuple[int, int]:
+    """(bytes queued to read, datagrams dropped) of the 127.0.0.1 UDP socket bound to `port`."""
     want = f"0100007F:{port:04X}"
     for line in Path("/proc/net/udp").read_text().splitlines()[1:]:
         cols = line.split()
         if cols[1] == want:
-            return int(cols[4].split(":")[1], 16)
-    return 0
+            return int(cols[4].split(":")[1], 16), int(cols[-1])
+    return 0, 0
 
 
 class Ground:
@@ -197,13 +206,14 @@ def run_segment(target: Target, others: list[socket.socket], ground: Ground, rat
     frames = ground.frames(n)
     send_ns = np.zeros(n, dtype=np.int64)
     recv_ns = np.zeros(n, dtype=np.int64)
-    latest = [-1] * K
+    nxt, last_k = 0, -1  # first input not yet matched, phase of the last match
     repeats = unknown = 0
     rx_max = 0
     next_rx_sample = 0
     period_ns = round(1e9 / rate_hz)
     ap, gcs, table = target.ap, target.gcs, target.table
     watch = [ap, gcs, *others]
+    drain(*watch)  # nothing left over from an earlier segment may be matched
     cpu0 = cpu1 = wall0 = wall1 = 0
     t0 = time.perf_counter_ns() + 5_000_000
     end_ns = t0 + n * period_ns + round(TAIL_S * 1e9)
@@ -215,13 +225,12 @@ def run_segment(target: Target, others: list[socket.socket], ground: Ground, rat
                 cpu0, wall0 = cpu_ns(target.pid), time.perf_counter_ns()
             send_ns[i] = time.perf_counter_ns()
             gcs.send(frames[i])
-            latest[i % K] = i
             i += 1
             if i == n:
                 cpu1, wall1 = cpu_ns(target.pid), time.perf_counter_ns()
             if rx_port is not None and now >= next_rx_sample:
                 next_rx_sample = now + 100_000_000
-                rx_max = max(rx_max, udp_rx_queue_b(rx_port))
+                rx_max = max(rx_max, udp_socket_info(rx_port)[0])
             continue
         if i >= n and now >= end_ns:
             break
@@ -236,15 +245,15 @@ def run_segment(target: Target, others: list[socket.socket], ground: Ground, rat
                 if k is None:
                     unknown += 1
                     continue
-                s = latest[k]
-                if s < 0 or recv_ns[s]:
+                s = nxt + (k - nxt) % K
+                if k == last_k or s >= i:
                     repeats += 1
                 else:
-                    recv_ns[s] = t_ns
+                    recv_ns[s], nxt, last_k = t_ns, s + 1, k
     got = recv_ns[n_warm:] > 0
     lat = (recv_ns[n_warm:][got] - send_ns[n_warm:][got]) / 1000.0
     return Segment(lat, n - n_warm, int((~got).sum()), repeats, unknown,
-                   (cpu1 - cpu0) / 1e9, (wall1 - wall0) / 1e9, rx_max)
+                   (cpu1 - cpu0) / 1e9, (wall1 - wall0) / 1e9, n, rx_max)
 
 
 def stats(lat_us: np.ndarray) -> dict[str, float]:
@@ -267,6 +276,7 @@ def pooled(segments: list[Segment]) -> dict[str, Any]:
         "unknown": sum(s.unknown for s in segments),
         "cpu_pct_of_one_core": 100.0 * cpu_s / wall_s if wall_s else float("nan"),
         "per_segment_p50_us": [stats(s.latency_us)["p50_us"] for s in segments],
+        "per_segment_p99_us": [stats(s.latency_us)["p99_us"] for s in segments],
     }
 
 
@@ -312,6 +322,7 @@ def main() -> int:
     assert floor_proc.stdout is not None
     floor_port = int(floor_proc.stdout.readline())
     tmp = tempfile.TemporaryDirectory(prefix="e2e-")
+    steal0, wall0 = steal_s(), time.monotonic()
     daemon: DaemonProcess | None = None
     try:
         daemon = start_daemon(Path(tmp.name), autopilot_port=daemon_ap.getsockname()[1],
@@ -320,6 +331,13 @@ def main() -> int:
             Target("floor", floor_proc.pid, connect(floor_port), floor_ap),
             Target("daemon", daemon.proc.pid, connect(daemon.gcs_address[1]), daemon_ap),
         ]
+        try:
+            # the instrument only (the relays are started already and keep nice 0): prompt
+            # wake-ups keep its timestamps honest on a busy machine
+            os.setpriority(os.PRIO_PROCESS, 0, -5)
+            nice = -5
+        except OSError:
+            nice = 0
         for target in targets:
             calibrate(target, ground)
         matches = check_daemon_payloads(targets[1])
@@ -343,20 +361,26 @@ def main() -> int:
                 "daemon": dmn,
                 "ratio": {k: dmn[f"{k}_us"] / floor[f"{k}_us"] for k in ("p50", "p99", "max")},
             }
-        dtarget = targets[1]
+        dtarget, gcs_port = targets[1], daemon.gcs_address[1]
+        time.sleep(1.5)  # the status file (1 Hz) catches up with the last segment
+        before, drops0 = daemon.status(), udp_socket_info(gcs_port)[1]
         hold = run_segment(dtarget, others(dtarget), ground, 1000, HOLD_S * scale,
-                           rx_port=daemon.gcs_address[1])
+                           rx_port=gcs_port)
+        time.sleep(1.5)
+        status, drops1 = daemon.status(), udp_socket_info(gcs_port)[1]
+        received = status["links"]["gcs"]["datagrams"] - before["links"]["gcs"]["datagrams"]
         lat = hold.latency_us
         first, last = lat[: min(1000, lat.size)], lat[-min(1000, lat.size):]
-        time.sleep(1.5)  # let the status file catch up
-        status = daemon.status()
         pid = daemon.proc.pid
         report = {
             "command": "bench/e2e.py" + (f" --time-scale {scale}" if scale != 1.0 else ""),
             "time_unix": time.time(),
             "python": platform.python_version(),
             "cpus": os.cpu_count(),
+            "bench_nice": nice,
             "loadavg_after": os.getloadavg(),
+            # vCPU time taken by the host: the multi-ms stalls in every p99 and max, floor's too
+            "steal_ms_per_s": 1000.0 * (steal_s() - steal0) / (time.monotonic() - wall0),
             "method": "one process sends MANUAL_CONTROL and receives RC_CHANNELS_OVERRIDE; "
                       f"{K} stick phases, payload -> phase table from calibration; ABAB; "
                       f"{WARMUP_S:.0f} s warm-up per segment",
@@ -367,6 +391,9 @@ def main() -> int:
                 **stats(lat),
                 "sent": hold.sent,
                 "lost": hold.lost,
+                "sent_with_warmup": hold.sent_total,
+                "daemon_received": received,
+                "gcs_socket_drops": drops1 - drops0,
                 "p50_first_1000_us": float(np.median(first)) if first.size else float("nan"),
                 "p50_last_1000_us": float(np.median(last)) if last.size else float("nan"),
                 "gcs_rx_queue_max_bytes": hold.rx_queue_max_b,
@@ -402,12 +429,15 @@ def print_table(report: dict[str, Any]) -> None:
                   f"{ratio['p50']:6.2f} {ratio['p99']:6.2f} {s['lost']:5d} "
                   f"{s['cpu_pct_of_one_core']:6.1f}")
     h = report["hold_1000hz"]
-    print(f"hold 1000 Hz {h['seconds']:.0f} s: sent {h['sent']}, lost {h['lost']}, "
+    print(f"hold 1000 Hz {h['seconds']:.0f} s (+1 s warm-up): sent {h['sent_with_warmup']}, "
+          f"daemon received "
+          f"{h['daemon_received']}, socket drops {h['gcs_socket_drops']}, lost {h['lost']}, "
           f"p50 first/last {h['p50_first_1000_us']:.0f}/{h['p50_last_1000_us']:.0f} µs, "
           f"GCS rx queue max {h['gcs_rx_queue_max_bytes']} B, CPU {h['cpu_pct_of_one_core']:.0f} %")
     d = report["daemon"]
     print(f"daemon peak RSS {d['peak_rss_mb']:.1f} MB; outputs match allocator: "
-          f"{report['daemon_outputs_match_allocator']}")
+          f"{report['daemon_outputs_match_allocator']}; host steal "
+          f"{report['steal_ms_per_s']:.1f} ms/s")
 
 
 if __name__ == "__main__":

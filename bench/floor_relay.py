@@ -50,7 +50,9 @@ def main(argv: list[str] | None = None) -> int:
 
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind((host, int(port)))
-    sock.connect((to_host, int(to_port)))  # the same connected udpout the daemon uses
+    # a second, connected socket towards the autopilot, as the daemon's udpout link
+    out_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    out_sock.connect((to_host, int(to_port)))
     sys.stdout.write(f"{sock.getsockname()[1]}\n")
     sys.stdout.flush()
 
@@ -71,13 +73,14 @@ def main(argv: list[str] | None = None) -> int:
                 frame = out.pack(tx)
                 tx.seq = (tx.seq + 1) & 0xFF
                 try:  # noqa: SIM105 (a bare try is cheaper than contextlib.suppress)
-                    sock.send(frame)
+                    out_sock.send(frame)
                 except OSError:
                     pass  # nobody listening yet (ICMP unreachable): the bench counts losses
     except SystemExit:
         return 0
     finally:
         sock.close()
+        out_sock.close()
 
 
 if __name__ == "__main__":

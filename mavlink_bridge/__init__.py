@@ -9,6 +9,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 from mavlink_bridge.counters import LinkCounters
 from mavlink_bridge.endpoint import DEFAULT_MAX_REMOTES, MavlinkEndpoint, MessageHandler, Peer
 from mavlink_bridge.errors import BridgeError, EndpointURLError, SigningKeyError
+from mavlink_bridge.fast_codec import FrameEncoder, decode_frame
 from mavlink_bridge.messages import (
     MAV_CMD_DO_SET_ACTUATOR,
     RC_CHANNELS,
@@ -54,6 +55,7 @@ __all__ = [
     "EndpointKind",
     "EndpointURL",
     "EndpointURLError",
+    "FrameEncoder",
     "LinkCounters",
     "MavlinkEndpoint",
     "MessageError",
@@ -68,6 +70,7 @@ __all__ = [
     "actuator_output_status",
     "command_ack",
     "command_long",
+    "decode_frame",
     "do_set_actuator",
     "do_set_servo",
     "frame_source",

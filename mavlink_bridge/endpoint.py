@@ -15,13 +15,14 @@ from __future__ import annotations
 import asyncio
 import logging
 from collections import OrderedDict
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink2
 
 from mavlink_bridge.counters import LinkCounters
 from mavlink_bridge.errors import BridgeError
+from mavlink_bridge.fast_codec import FrameEncoder, decode_frame
 from mavlink_bridge.ratelimit import RateLimitedLog
 from mavlink_bridge.signing import (
     SignatureCheck,
@@ -41,6 +42,7 @@ MessageHandler = Callable[[Any, Peer, "MavlinkEndpoint"], None]
 
 DEFAULT_MAX_REMOTES = 32
 _MAGIC_V2 = 0xFD
+_V2_OVERHEAD = 12  # MAVLink 2 header (10) + checksum (2), unsigned
 _IFLAG_SIGNED = 0x01
 
 
@@ -209,6 +211,31 @@ class MavlinkEndpoint:
         encoder.seq = (encoder.seq + 1) & 0xFF
         self.counters.sent += self._sendto_all(frame, None)
 
+    def send_fields(self, encoder: FrameEncoder, values: Sequence[Any]) -> None:
+        """Send one message of ``encoder``'s type from its field values, in field order: the
+        same frame as ``send(encoder.message(values))``, built without a message object.
+
+        Never raises: a value the type cannot carry is counted in ``send_errors``.
+        """
+        if self._sign_outgoing:
+            try:
+                msg = encoder.message(values)
+            except Exception:
+                self.counters.send_errors += 1
+                return
+            self.send(msg)
+            return
+        enc = self._encoder
+        try:
+            frame = encoder.frame(enc.seq, enc.srcSystem, enc.srcComponent, values)
+        except Exception:
+            self.counters.send_errors += 1
+            self._rl.log(logging.ERROR, "encode", "%s: cannot encode %s", self.name,
+                         encoder.msg_class.msgname, exc_info=True)
+            return
+        enc.seq = (enc.seq + 1) & 0xFF
+        self.counters.sent += self._sendto_all(frame, None)
+
     def send_raw(self, frame: bytes | bytearray, exclude: Peer | None = None) -> None:
         """Send a complete frame unchanged (forwarding), to all peers except ``exclude``.
 
@@ -251,7 +278,13 @@ class MavlinkEndpoint:
             self._remotes.move_to_end(peer)
         parser = remote.parser
         try:
-            msgs = parser.parse_buffer(data)
+            if (len(data) > _V2_OVERHEAD and data[0] == _MAGIC_V2 and not data[2]
+                    and len(data) == data[1] + _V2_OVERHEAD and not parser.buf_len()):
+                # the usual datagram, one whole unsigned MAVLink 2 frame: decode it directly,
+                # as parse_buffer would after its byte-wise framing (half the cost)
+                msgs = [self._decode_one(parser, data)]
+            else:
+                msgs = parser.parse_buffer(data)
         except Exception:
             # robust parsing should not raise; if it does, the parser state is suspect
             msgs = None
@@ -305,6 +338,14 @@ class MavlinkEndpoint:
             counters.handler_errors += 1
             self._rl.log(logging.ERROR, "handler", "%s: message handler failed on %s",
                          self.name, msg.get_type(), exc_info=True)
+
+    @staticmethod
+    def _decode_one(parser: Any, data: bytes) -> Any:
+        frame = bytearray(data)
+        try:
+            return decode_frame(parser, frame)
+        except mavlink2.MAVError as exc:
+            return mavlink2.MAVLink_bad_data(frame, exc.message)  # what robust parsing gives
 
     def _new_parser(self) -> Any:
         parser = mavlink2.MAVLink(None)

@@ -16,8 +16,6 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-import numpy as np
-
 from allocator import Allocation, AllocatorError, Vehicle
 from mavlink_bridge import MavlinkEndpoint
 from service.arming import Arming
@@ -99,7 +97,7 @@ class ThrustControl:
         self._gcs_ids = frozenset(config.pilot.gcs_system_ids)
         self._resumed = False
         self._last_input_s = 0.0
-        self._tau_d = np.zeros(6)
+        self._tau_d: list[float] = [0.0] * 6
         self._rebuild = asyncio.Event()
         registry.subscribe(self._on_param_change)
 
@@ -115,7 +113,7 @@ class ThrustControl:
             self.counters.manual_wrong_target += 1
             return
         self.counters.manual_control += 1
-        self._tau_d[:] = self.pilot.wrench(
+        self._tau_d = self.pilot.wrench_values(
             msg.x, msg.y, msg.z, msg.r, msg.s, msg.t, msg.enabled_extensions
         )
         self._last_input_s = time.monotonic()

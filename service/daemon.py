@@ -19,6 +19,7 @@ any task commands neutral at once, then the group unwinds and the exception prop
 from __future__ import annotations
 
 import asyncio
+import gc
 import json
 import logging
 import os
@@ -78,6 +79,7 @@ class Daemon:
         self.system_id = config.identity.system_id
         self.component_id = config.identity.component_id
         self._router = Router(system_id=self.system_id, component_id=self.component_id)
+        self._gcs_ids = frozenset(config.pilot.gcs_system_ids)
         self.params = ParamProtocol(
             registry, system_id=self.system_id, component_id=self.component_id
         )
@@ -101,11 +103,15 @@ class Daemon:
         mtype = msg.get_type()
         if mtype == "MANUAL_CONTROL":
             self.control.on_manual_control(msg, endpoint)
-        elif not for_us:
+        elif not for_us or (mtype != "COMMAND_LONG" and not mtype.startswith("PARAM_")):
             return
+        elif msg.get_srcSystem() not in self._gcs_ids:
+            # arming and tuning are the pilot's: the same senders as MANUAL_CONTROL
+            self.control.counters.control_wrong_sender += 1
+            endpoint.counters.rejected_sender += 1
         elif mtype == "COMMAND_LONG":
             self._on_command(msg)
-        elif mtype.startswith("PARAM_"):
+        else:
             self.params.handle(msg)
 
     def _on_shared(self, msg: Any, peer: Any, endpoint: MavlinkEndpoint) -> None:
@@ -376,6 +382,10 @@ class Daemon:
                 await self._open_links()
             except Exception as exc:
                 raise ServiceError(f"cannot open MAVLink links: {exc}") from exc
+            # everything built so far lives as long as the process: keep the cyclic collector
+            # from walking it again and again (its pauses would land on the hot path)
+            gc.collect()
+            gc.freeze()
             self._accepting = True
             self.control.start_clock()
             self._write_status()

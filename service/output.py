@@ -21,6 +21,9 @@ from typing import Any
 from allocator import Allocation
 from mavlink_bridge import (
     MAV_CMD_DO_SET_ACTUATOR,
+    RC_IGNORE_HIGH,
+    RC_IGNORE_LOW,
+    FrameEncoder,
     MavlinkEndpoint,
     do_set_actuator,
     do_set_servo,
@@ -36,6 +39,7 @@ _log = logging.getLogger(__name__)
 
 MAV_CMD_DO_SET_SERVO = mavlink2.MAV_CMD_DO_SET_SERVO
 _RC_CHANNELS = 18
+_RC_PWM_MAX_US = 65533  # above: the "release"/"ignore" markers of channels 9-18
 _ACK_OK = (0, 5)  # MAV_RESULT_ACCEPTED, MAV_RESULT_IN_PROGRESS
 
 
@@ -79,13 +83,31 @@ class OutputSender:
         self.actuator_index = actuator_index
         self.counters = OutputCounters()
         self._ack_log = RateLimitedLog(_log, 10.0)
+        # hot path: the RC_CHANNELS_OVERRIDE fields with every channel at "ignore", where each
+        # thruster goes, and an encoder that builds the frame without a message object
+        ignore = [RC_IGNORE_LOW] * 8 + [RC_IGNORE_HIGH] * (_RC_CHANNELS - 8)
+        self._rc_template: list[int] = [target_system, target_component, *ignore]
+        self._rc_slots = [c + 1 for c in channels]  # field index of chan<c>_raw
+        self._rc_encoder = FrameEncoder(mavlink2.MAVLink_rc_channels_override_message)
+        # what the last command sent encodes to: the refresh resends the same command many times
+        self._last: tuple[Any, Any] | None = None
+
+    def _rc_fields(self, allocation: Allocation) -> list[int]:
+        values = self._rc_template.copy()
+        pwm_us = allocation.pwm_list()
+        for slot, pwm in zip(self._rc_slots, pwm_us, strict=True):
+            if not 0 < pwm <= _RC_PWM_MAX_US:
+                # the builder's own check names the channel and value (MessageError)
+                rc_channels_override(self.target_system, self.target_component,
+                                     dict(zip(self.channels, pwm_us, strict=True)))
+            values[slot] = pwm
+        return values
 
     def messages(self, allocation: Allocation) -> list[Any]:
         """The MAVLink messages that command `allocation`."""
         ts, tc = self.target_system, self.target_component
         if self.mode is OutputMode.RC_OVERRIDE:
-            pwm = {c: int(p) for c, p in zip(self.channels, allocation.pwm_us, strict=True)}
-            return [rc_channels_override(ts, tc, pwm)]
+            return [self._rc_encoder.message(self._rc_fields(allocation))]
         if self.mode is OutputMode.SERVO:
             return [
                 do_set_servo(ts, tc, channel, int(pwm))
@@ -98,10 +120,30 @@ class OutputSender:
         ]
 
     def send(self, allocation: Allocation, endpoint: MavlinkEndpoint | None) -> None:
-        """Send `allocation` now (hot path: no awaits, no logging)."""
+        """Send `allocation` now (hot path: no awaits, no logging).
+
+        Raises:
+            MessageError: a PWM the message cannot carry (nothing sent).
+        """
         if endpoint is None:
             return
-        msgs = self.messages(allocation)
+        last = self._last
+        # an Allocation never changes: the same command encodes to the same fields / messages
+        if self.mode is OutputMode.RC_OVERRIDE:
+            if last is not None and last[0] is allocation:
+                fields = last[1]
+            else:
+                fields = self._rc_fields(allocation)
+                self._last = (allocation, fields)
+            endpoint.send_fields(self._rc_encoder, fields)
+            self.counters.outputs += 1
+            self.counters.messages += 1
+            return
+        if last is not None and last[0] is allocation:
+            msgs = last[1]
+        else:
+            msgs = self.messages(allocation)
+            self._last = (allocation, msgs)
         for msg in msgs:
             endpoint.send(msg)
         self.counters.outputs += 1

@@ -60,8 +60,9 @@ def shape_axis(v: float, deadzone: float, expo: float) -> float:
 class PilotMapper:
     """Turns one MANUAL_CONTROL's axes into tau_d; tunable live (scales, deadzone, expo).
 
-    `wrench()` writes into one preallocated array and returns it: the hot path allocates nothing,
-    and the caller must copy it if it keeps the value past the next call.
+    `wrench()` writes into one preallocated array and returns it, and the caller must copy it if
+    it keeps the value past the next call; `wrench_values()` is the same as a list of floats (the
+    hot path: indexing a numpy array one float at a time costs more than the arithmetic).
     """
 
     def __init__(self, config: PilotConfig) -> None:
@@ -71,13 +72,13 @@ class PilotMapper:
         self.deadzone = config.deadzone
         self.expo = config.expo
         self.counters = PilotCounters()
-        self._gain = self.full_stick * self.scales
+        self._gain: list[float] = (self.full_stick * self.scales).tolist()
         self._tau = np.zeros(6)
 
     def set_scale(self, dof: int, scale: float) -> None:
         """Set the live scale (0..1 of full stick) of DOF index `dof` (0=X .. 5=N)."""
         self.scales[dof] = scale
-        self._gain = self.full_stick * self.scales
+        self._gain = (self.full_stick * self.scales).tolist()
 
     def _axis(self, raw: int, low: int, high: int, neutral: int, half: float) -> float:
         if raw == AXIS_ABSENT:
@@ -88,24 +89,43 @@ class PilotMapper:
         elif raw > high:
             raw = high
             self.counters.clamped += 1
-        return shape_axis((raw - neutral) / half, self.deadzone, self.expo)
+        # shape_axis, inlined: this runs four to six times per pilot input
+        v = (raw - neutral) / half
+        magnitude = v if v >= 0.0 else -v
+        deadzone = self.deadzone
+        if magnitude <= deadzone:
+            return 0.0
+        magnitude = (magnitude - deadzone) / (1.0 - deadzone)
+        expo = self.expo
+        if expo:
+            magnitude = (1.0 - expo) * magnitude + expo * magnitude * magnitude * magnitude
+        return magnitude if v > 0 else -magnitude
 
     def wrench(
         self, x: int, y: int, z: int, r: int, s: int = 0, t: int = 0, enabled_extensions: int = 0
     ) -> np.ndarray:
         """tau_d (N, N·m) for raw MANUAL_CONTROL axes; see the module docstring for signs."""
         tau = self._tau
-        gain = self._gain
-        tau[0] = gain[0] * self._axis(x, -1000, 1000, 0, 1000.0)
-        tau[1] = gain[1] * self._axis(y, -1000, 1000, 0, 1000.0)
-        if self.z_mode is ZMode.ARDUSUB:
-            vz = self._axis(z, 0, 1000, 500, 500.0)
-        else:
-            vz = self._axis(z, -1000, 1000, 0, 1000.0)
-        tau[2] = -gain[2] * vz
-        roll = self._axis(t, -1000, 1000, 0, 1000.0) if enabled_extensions & _EXT_ROLL else 0.0
-        pitch = self._axis(s, -1000, 1000, 0, 1000.0) if enabled_extensions & _EXT_PITCH else 0.0
-        tau[3] = gain[3] * roll
-        tau[4] = gain[4] * pitch
-        tau[5] = gain[5] * self._axis(r, -1000, 1000, 0, 1000.0)
+        tau[:] = self.wrench_values(x, y, z, r, s, t, enabled_extensions)
         return tau
+
+    def wrench_values(
+        self, x: int, y: int, z: int, r: int, s: int = 0, t: int = 0, enabled_extensions: int = 0
+    ) -> list[float]:
+        """`wrench()` as a new list of six floats [X, Y, Z, K, M, N] (N, N·m)."""
+        gain = self._gain
+        axis = self._axis
+        if self.z_mode is ZMode.ARDUSUB:
+            vz = axis(z, 0, 1000, 500, 500.0)
+        else:
+            vz = axis(z, -1000, 1000, 0, 1000.0)
+        roll = axis(t, -1000, 1000, 0, 1000.0) if enabled_extensions & _EXT_ROLL else 0.0
+        pitch = axis(s, -1000, 1000, 0, 1000.0) if enabled_extensions & _EXT_PITCH else 0.0
+        return [
+            gain[0] * axis(x, -1000, 1000, 0, 1000.0),
+            gain[1] * axis(y, -1000, 1000, 0, 1000.0),
+            -gain[2] * vz,
+            gain[3] * roll,
+            gain[4] * pitch,
+            gain[5] * axis(r, -1000, 1000, 0, 1000.0),
+        ]
