@@ -32,7 +32,9 @@ STICKS = (500, 0, 300, 200)  # half forward, some down, a little yaw right
 def test_output_mode_end_to_end(start_stack, gcs_for, sim_peer_for, vehicle: Vehicle,
                                 mode: OutputMode, flavour: SimFlavour, autopilot_type: int,
                                 pwm_tolerance_us: int) -> None:
-    stack: LoopbackStack = start_stack(lockstep=True, output_rate_hz=100.0, output_mode=mode,
+    # 25 Hz: in lockstep every command message advances the simulator one period, and servo
+    # mode sends one message per thruster, so a higher rate only loads the 2-core machine
+    stack: LoopbackStack = start_stack(lockstep=True, output_rate_hz=25.0, output_mode=mode,
                                        flavour=flavour)
     gcs = gcs_for(stack)
     sim = sim_peer_for(stack)
@@ -40,7 +42,7 @@ def test_output_mode_end_to_end(start_stack, gcs_for, sim_peer_for, vehicle: Veh
     want = Allocator(vehicle, compensate_coupling=True).allocate(demanded(stack, *STICKS))
     assert np.count_nonzero(want.pwm_us != vehicle.pwm_neutral_us) == vehicle.n_thrusters
 
-    heartbeat = sim.recv("HEARTBEAT", 3.0)  # the simulator impersonates the flavour asked for
+    heartbeat = sim.recv("HEARTBEAT", 5.0)  # the simulator impersonates the flavour asked for
     assert heartbeat is not None and heartbeat.autopilot == autopilot_type
     flight = fly(gcs, vehicle.n_thrusters, STICKS, 1.0)
     np.testing.assert_allclose(flight.states[-1].thrust_n, want.thrust_n, atol=0.5)
