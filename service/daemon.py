@@ -146,9 +146,15 @@ class Daemon:
         src = (msg.get_srcSystem(), msg.get_srcComponent())
         if msg.command == _ARM_DISARM:
             self.control.counters.arm_commands += 1
-            if self.control.arming.command(msg.param1 >= 0.5):
-                self._armed_changed(f"command from {src[0]}/{src[1]}")
-            result = mavlink2.MAV_RESULT_ACCEPTED
+            if msg.param1 in (0.0, 1.0):  # the spec's only values; NaN or 0.7 are refused
+                if self.control.arming.command(msg.param1 == 1.0):
+                    self._armed_changed(f"command from {src[0]}/{src[1]}")
+                result = mavlink2.MAV_RESULT_ACCEPTED
+            else:
+                self.control.counters.arm_refused += 1
+                self._rl.log(logging.WARNING, "arm", "arm/disarm with param1=%r from %d/%d "
+                             "refused (must be 0 or 1)", msg.param1, *src)
+                result = mavlink2.MAV_RESULT_DENIED
         else:
             self.control.counters.unsupported_commands += 1
             result = mavlink2.MAV_RESULT_UNSUPPORTED

@@ -35,6 +35,7 @@ class DaemonCounters:
     allocation_errors: int = 0  # allocate() raised: neutral sent instead
     failsafe_events: int = 0  # pilot-input failsafe entered
     arm_commands: int = 0
+    arm_refused: int = 0  # arm/disarm with param1 other than 0 or 1
     unsupported_commands: int = 0  # COMMAND_LONG to us that we do not implement
     rebuilds: int = 0  # allocator rebuilt after a parameter change
     rebuild_failures: int = 0

@@ -77,6 +77,14 @@ def test_arm_disarm_commands(start: Any, gcs_for: Any, autopilot: Any) -> None:
     status = daemon.wait_status(lambda s: s["daemon"]["arm_commands"] == 2)
     assert status["armed"] is False
 
+    # param1 other than 0 or 1 (NaN, 0.7) is refused and changes nothing
+    for bad in (float("nan"), 0.7):
+        gcs.send(gcs.mav.command_long_encode(1, 191, 400, 0, bad, 0, 0, 0, 0, 0, 0))
+        ack = gcs.recv("COMMAND_ACK", 3.0, lambda m: m.command == 400)
+        assert ack is not None and ack.result == 2  # MAV_RESULT_DENIED
+    status = daemon.wait_status(lambda s: s["daemon"]["arm_refused"] == 2)
+    assert status["armed"] is False
+
 
 def test_follow_autopilot_armed_bit(start: Any, gcs_for: Any, autopilot: Any) -> None:
     daemon = start({"arming": {"follow_autopilot": True}})
