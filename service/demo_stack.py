@@ -34,6 +34,7 @@ from typing import IO, Any
 import yaml
 
 from allocator import Feasibility
+from mavlink_bridge import mavlink2
 from service.config import OutputMode
 from service.errors import ServiceError
 
@@ -45,6 +46,8 @@ __all__ = [
     "StackOptions",
     "free_udp_port",
 ]
+
+_PROBE_COMPONENT = 26  # the readiness probe's MAVLink component id
 
 REPO_CONFIG_DIR = Path(__file__).resolve().parents[1] / "config"
 DEFAULT_SIM_CONFIG = REPO_CONFIG_DIR / "sim_bluerov2.yaml"
@@ -197,12 +200,36 @@ class LoopbackStack:
         self.sim_port = free_udp_port()
         try:
             self.sim = self._spawn(self.sim_argv(), self.sim_log)
+            deadline = time.monotonic() + timeout_s
+            # the simulator answers only peers it has heard, and a hello sent before it has
+            # bound its port is lost: start the daemon once the simulator is answering
+            self._wait_sim_answers(deadline)
             self.daemon = self._spawn(self.daemon_argv(), self.daemon_log)
-            self._wait_ready(timeout_s)
+            self._wait_ready(max(deadline - time.monotonic(), 1.0))
         except BaseException:
             self.stop()
             raise
         return self
+
+    def _wait_sim_answers(self, deadline: float) -> None:
+        mav = mavlink2.MAVLink(None, srcSystem=255, srcComponent=_PROBE_COMPONENT)
+        hello = mav.heartbeat_encode(mavlink2.MAV_TYPE_GCS, mavlink2.MAV_AUTOPILOT_INVALID,
+                                     0, 0, mavlink2.MAV_STATE_ACTIVE).pack(mav)
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+            sock.bind(("127.0.0.1", 0))
+            sock.settimeout(0.2)
+            while time.monotonic() < deadline:
+                if self.sim is not None and self.sim.poll() is not None:
+                    raise StackError(f"simulator exited with status {self.sim.returncode}:\n"
+                                     f"{self.log_tail(self.sim_log)}")
+                try:
+                    sock.sendto(hello, self.sim_address)
+                    if sock.recv(65535):
+                        return
+                except OSError:  # not bound yet (refused) or nothing within the poll
+                    continue
+        raise StackError(f"simulator did not answer on port {self.sim_port}:\n"
+                         f"{self.log_tail(self.sim_log)}")
 
     def _wait_ready(self, timeout_s: float) -> None:
         deadline = time.monotonic() + timeout_s

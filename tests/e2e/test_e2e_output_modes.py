@@ -7,6 +7,8 @@ channel and its TAU_B the allocated thrust; COMMAND_LONG outputs must be acknowl
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pytest
 from e2e_helpers import arm, demanded, fly
@@ -55,7 +57,13 @@ def test_output_mode_end_to_end(start_stack, gcs_for, sim_peer_for, vehicle: Veh
     applied = np.array([getattr(msg, f"servo{t.channel}_raw") for t in vehicle.thrusters])
     assert np.all(np.abs(applied - want.pwm_us) <= pwm_tolerance_us), (applied, want.pwm_us)
 
+    # the status file is written once a second: wait for one written after the flight
+    flown_unix = time.time()
+    deadline = time.monotonic() + 5.0
     status = stack.status()
+    while status.get("time_unix", 0.0) < flown_unix and time.monotonic() < deadline:
+        time.sleep(0.05)
+        status = stack.status()
     assert status["output_mode"] == mode.value
     if mode is not OutputMode.RC_OVERRIDE:  # COMMAND_LONG: the simulator acknowledges each
-        assert status["output"]["acks_ok"] > 0 and status["output"]["ack_failures"] == 0
+        assert status["output"]["acks_ok"] > 0 and status["output"]["ack_failures"] == 0, status
