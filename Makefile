@@ -63,9 +63,11 @@ typecheck: $(STAMP)
 param-metadata: $(STAMP)
 	$(BIN)/rovalloc param-metadata --config config/daemon.yaml --out config/rovalloc-params.json
 
-# docs/config-reference.md is generated from the configuration's declarations (a test compares)
+# docs/config-reference.md and docs/vehicle-reference.md are generated from the configuration's
+# declarations (tests compare)
 config-reference: $(STAMP)
 	$(BIN)/python -m service.config.reference docs/config-reference.md
+	$(BIN)/python -m allocator.declare_reference docs/vehicle-reference.md
 
 # service/mqtt/schemas/*.json (package data) from the payload models (a test compares)
 mqtt-schemas: $(STAMP)
