@@ -10,9 +10,10 @@ Each datagram carries the time it reached the host (the kernel's receive timesta
 `mavlink_bridge.udp`): inside ``on_message``, ``endpoint.rx_time_s`` says how old the frame is,
 so input that waited out a stall is not taken for fresh.
 
-Send path: one reused ``MAVLink`` encoder with our ids (and signing state), then
-``sendto`` to each peer (or to one, :meth:`MavlinkEndpoint.send_to`). Nothing on either path
-raises into the caller or the event loop.
+Send path: one reused ``MAVLink`` encoder with our ids (and signing state,
+`mavlink_bridge.outgoing`), then ``sendto`` to each peer (or to one,
+:meth:`MavlinkEndpoint.send_to`). Nothing on either path raises into the caller or the event
+loop.
 """
 
 from __future__ import annotations
@@ -27,15 +28,11 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from mavlink_bridge.counters import LinkCounters
 from mavlink_bridge.errors import BridgeError
-from mavlink_bridge.fast_codec import FrameEncoder, decode_frame
+from mavlink_bridge.fast_codec import FrameEncoder, new_parser, parse_datagram
+from mavlink_bridge.outgoing import OutgoingFrames
 from mavlink_bridge.ratelimit import RateLimitedLog
 from mavlink_bridge.remotes import Remote, RemoteTable
-from mavlink_bridge.signing import (
-    SignatureCheck,
-    SignatureVerifier,
-    SigningConfig,
-    signing_timestamp_now,
-)
+from mavlink_bridge.signing import SignatureCheck, SignatureVerifier, SigningConfig
 from mavlink_bridge.udp import TimestampedUdpSocket
 from mavlink_bridge.url import EndpointKind, EndpointURL, parse_endpoint_url
 
@@ -51,7 +48,6 @@ MessageHandler = Callable[[Any, Peer, "MavlinkEndpoint"], None]
 DEFAULT_MAX_REMOTES = 32
 DEFAULT_PEER_TIMEOUT_S = 10.0  # ten missed heartbeats of a ground station
 _MAGIC_V2 = 0xFD
-_V2_OVERHEAD = 12  # MAVLink 2 header (10) + checksum (2), unsigned
 _IFLAG_SIGNED = 0x01
 
 
@@ -86,7 +82,7 @@ class MavlinkEndpoint:
         """Monotonic time the datagram being handled reached this host (inside on_message)."""
         self._on_message = on_message
         self._max_remotes = max_remotes
-        self._remotes = RemoteTable(self._new_parser, max_remotes, peer_timeout_s)
+        self._remotes = RemoteTable(new_parser, max_remotes, peer_timeout_s)
         self._fixed_peer: Peer | None = None
         self._socket: TimestampedUdpSocket | None = None
         self._expiry: asyncio.TimerHandle | None = None
@@ -94,14 +90,7 @@ class MavlinkEndpoint:
         self._rl = RateLimitedLog(_log)
         self._verifier = SignatureVerifier(signing.key) if signing is not None else None
         self._require_signing = signing is not None and signing.require_signing
-        self._encoder = mavlink2.MAVLink(None, srcSystem=source_system,
-                                         srcComponent=source_component)
-        self._sign_outgoing = signing is not None and signing.sign_outgoing
-        if signing is not None and signing.sign_outgoing:
-            self._encoder.signing.secret_key = signing.key
-            self._encoder.signing.link_id = signing.link_id
-            self._encoder.signing.sign_outgoing = True
-            self._encoder.signing.timestamp = signing_timestamp_now()
+        self._out = OutgoingFrames(source_system, source_component, signing)
 
     @classmethod
     async def open(cls, url: str | EndpointURL, *, name: str, source_system: int,
@@ -190,23 +179,17 @@ class MavlinkEndpoint:
 
     # ---------------------------------------------------------------- sending
 
+    def _encode_failed(self, what: str) -> None:
+        self.counters.send_errors += 1
+        self._rl.log(logging.ERROR, "encode", "%s: cannot encode %s", self.name, what,
+                     exc_info=True)
+
     def _pack(self, msg: Any) -> bytes | None:
-        encoder = self._encoder
-        if self._sign_outgoing:
-            # the signing timestamp must keep pace with the clock: a receiver accepts a new
-            # stream only if it is at most a minute old
-            now = signing_timestamp_now()
-            if now > encoder.signing.timestamp:
-                encoder.signing.timestamp = now
         try:
-            frame: bytes = msg.pack(encoder)
+            return self._out.pack(msg)
         except Exception:
-            self.counters.send_errors += 1
-            self._rl.log(logging.ERROR, "encode", "%s: cannot encode %s", self.name,
-                         getattr(msg, "msgname", type(msg).__name__), exc_info=True)
+            self._encode_failed(_message_name(msg))
             return None
-        encoder.seq = (encoder.seq + 1) & 0xFF
-        return frame
 
     def send(self, msg: Any) -> None:
         """Encode ``msg`` (a pymavlink MAVLink_message) with our ids, sign it, send it to all peers.
@@ -234,23 +217,11 @@ class MavlinkEndpoint:
 
         Never raises: a value the type cannot carry is counted in ``send_errors``.
         """
-        if self._sign_outgoing:
-            try:
-                msg = encoder.message(values)
-            except Exception:
-                self.counters.send_errors += 1
-                return
-            self.send(msg)
-            return
-        enc = self._encoder
         try:
-            frame = encoder.frame(enc.seq, enc.srcSystem, enc.srcComponent, values)
+            frame = self._out.fields(encoder, values)
         except Exception:
-            self.counters.send_errors += 1
-            self._rl.log(logging.ERROR, "encode", "%s: cannot encode %s", self.name,
-                         encoder.msg_class.msgname, exc_info=True)
+            self._encode_failed(encoder.msg_class.msgname)
             return
-        enc.seq = (enc.seq + 1) & 0xFF
         self.counters.sent += self._sendto_all(frame, None)
 
     def send_as(self, msg: Any, source_system: int, source_component: int,
@@ -262,9 +233,12 @@ class MavlinkEndpoint:
 
         Never raises: errors are counted in ``send_errors``.
         """
-        frame = self._pack_as(msg, source_system, source_component, seq)
-        if frame is not None:
-            self.counters.sent += self._sendto_all(frame, None)
+        try:
+            frame = self._out.pack_as(msg, source_system, source_component, seq)
+        except Exception:
+            self._encode_failed(_message_name(msg))
+            return
+        self.counters.sent += self._sendto_all(frame, None)
 
     def send_fields_as(self, encoder: FrameEncoder, values: Sequence[Any], source_system: int,
                        source_component: int, seq: int | None = None) -> None:
@@ -272,40 +246,12 @@ class MavlinkEndpoint:
 
         Never raises: a value the type cannot carry is counted in ``send_errors``.
         """
-        enc = self._encoder
-        seq = enc.seq if seq is None else seq
         try:
-            if self._sign_outgoing:
-                frame = self._pack_as(encoder.message(values), source_system, source_component,
-                                      seq)
-            else:
-                frame = encoder.frame(seq, source_system, source_component, values)
+            frame = self._out.fields_as(encoder, values, source_system, source_component, seq)
         except Exception:
-            frame = None
-            self.counters.send_errors += 1
-        if frame is not None:
-            self.counters.sent += self._sendto_all(frame, None)
-
-    def _pack_as(self, msg: Any, source_system: int, source_component: int,
-                 seq: int | None) -> bytes | None:
-        enc = self._encoder
-        saved = (enc.srcSystem, enc.srcComponent, enc.seq)
-        if self._sign_outgoing:
-            now = signing_timestamp_now()
-            if now > enc.signing.timestamp:
-                enc.signing.timestamp = now
-        try:
-            enc.srcSystem, enc.srcComponent = source_system, source_component
-            enc.seq = saved[2] if seq is None else seq & 0xFF
-            frame: bytes = msg.pack(enc)
-        except Exception:
-            self.counters.send_errors += 1
-            self._rl.log(logging.ERROR, "encode", "%s: cannot encode %s", self.name,
-                         getattr(msg, "msgname", type(msg).__name__), exc_info=True)
-            return None
-        finally:
-            enc.srcSystem, enc.srcComponent, enc.seq = saved
-        return frame
+            self._encode_failed(encoder.msg_class.msgname)
+            return
+        self.counters.sent += self._sendto_all(frame, None)
 
     def send_raw(self, frame: bytes | bytearray, exclude: Peer | None = None) -> None:
         """Send a complete frame unchanged (forwarding), to all peers except ``exclude``.
@@ -350,24 +296,18 @@ class MavlinkEndpoint:
                          self.name, self._max_remotes, evicted[0], evicted[1])
         parser = remote.parser
         try:
-            if (len(data) > _V2_OVERHEAD and data[0] == _MAGIC_V2 and not data[2]
-                    and len(data) == data[1] + _V2_OVERHEAD and not parser.buf_len()):
-                # the usual datagram, one whole unsigned MAVLink 2 frame: decode it directly,
-                # as parse_buffer would after its byte-wise framing (half the cost)
-                msgs = [self._decode_one(parser, data)]
-            else:
-                msgs = parser.parse_buffer(data)
+            msgs = parse_datagram(parser, data)
         except Exception:
             # robust parsing should not raise; if it does, the parser state is suspect
             msgs = None
             counters.bad_frames += 1
-            remote.parser = self._new_parser()
+            remote.parser = new_parser()
             self._rl.log(logging.WARNING, "parse", "%s: unparsable datagram from %s:%d",
                          self.name, peer[0], peer[1])
         else:
             if parser.buf_len() > 0:
                 counters.bad_frames += 1
-                remote.parser = self._new_parser()
+                remote.parser = new_parser()
                 self._rl.log(logging.WARNING, "truncated", "%s: truncated frame from %s:%d",
                              self.name, peer[0], peer[1])
         if not msgs:
@@ -409,19 +349,6 @@ class MavlinkEndpoint:
             self._rl.log(logging.ERROR, "handler", "%s: message handler failed on %s",
                          self.name, msg.get_type(), exc_info=True)
 
-    @staticmethod
-    def _decode_one(parser: Any, data: bytes) -> Any:
-        frame = bytearray(data)
-        try:
-            return decode_frame(parser, frame)
-        except mavlink2.MAVError as exc:
-            return mavlink2.MAVLink_bad_data(frame, exc.message)  # what robust parsing gives
-
-    def _new_parser(self) -> Any:
-        parser = mavlink2.MAVLink(None)
-        parser.robust_parsing = True
-        return parser
-
     def _error_received(self, exc: OSError) -> None:
         self.counters.send_errors += 1
         self._rl.log(logging.WARNING, "socket", "%s: socket error: %s", self.name, exc)
@@ -447,3 +374,7 @@ class MavlinkEndpoint:
 
     def __repr__(self) -> str:
         return f"MavlinkEndpoint(name={self.name!r}, url='{self.url}')"
+
+
+def _message_name(msg: Any) -> str:
+    return str(getattr(msg, "msgname", type(msg).__name__))

@@ -9,6 +9,9 @@ so a frame is one struct call and one CRC each way.
 
 * :class:`FrameEncoder` builds the unsigned frame ``msg.pack(mav)`` would build (trailing zero
   bytes of the payload trimmed, as MAVLink 2 does), from the field values in field order.
+* :func:`parse_datagram` gives the frames of one datagram: the usual one, a whole unsigned
+  MAVLink 2 frame, through :func:`decode_frame` (half the cost of ``parse_buffer``'s
+  byte-wise framing), anything else through the robust ``parse_buffer``.
 * :func:`decode_frame` decodes one complete unsigned MAVLink 2 frame into the message object
   ``MAVLink.decode`` returns (fields, header, ``_msgbuf``, ``_payload``, ``_crc``), and falls
   back to ``MAVLink.decode`` for everything else; CRC and length errors raise ``MAVError``
@@ -26,11 +29,12 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from mavlink_bridge.errors import BridgeError
 
-__all__ = ["FrameEncoder", "decode_frame", "is_scalar_message"]
+__all__ = ["FrameEncoder", "decode_frame", "is_scalar_message", "new_parser", "parse_datagram"]
 
 _HEADER = struct.Struct("<BBBBBBBHB")  # magic, len, incompat, compat, seq, sys, comp, id
 _CRC = struct.Struct("<H")
 _MAGIC_V2 = 0xFD
+_V2_OVERHEAD = 12  # MAVLink 2 header (10) + checksum (2), unsigned
 _MCRF4XX = getattr(mavlink2, "mcrf4xx", None)  # pymavlink's C checksum, when fastcrc is there
 
 
@@ -150,3 +154,24 @@ def decode_frame(parser: Any, frame: bytearray) -> Any:
     msg._header = mavlink2.MAVLink_header(msg_id, 0, compat, mlen, seq, src_system,
                                           src_component)
     return msg
+
+
+def new_parser() -> Any:
+    """A pymavlink parser with robust parsing: garbage yields BAD_DATA, not an exception."""
+    parser = mavlink2.MAVLink(None)
+    parser.robust_parsing = True
+    return parser
+
+
+def parse_datagram(parser: Any, data: bytes) -> list[Any] | None:
+    """The messages (BAD_DATA for bad frames) of one datagram, as ``parser.parse_buffer``
+    gives them. Robust parsing should not raise; if it does, the parser state is suspect."""
+    if (len(data) > _V2_OVERHEAD and data[0] == _MAGIC_V2 and not data[2]
+            and len(data) == data[1] + _V2_OVERHEAD and not parser.buf_len()):
+        frame = bytearray(data)
+        try:
+            return [decode_frame(parser, frame)]
+        except mavlink2.MAVError as exc:
+            return [mavlink2.MAVLink_bad_data(frame, exc.message)]  # what robust parsing gives
+    msgs: list[Any] | None = parser.parse_buffer(data)
+    return msgs
