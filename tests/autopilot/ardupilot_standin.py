@@ -11,21 +11,29 @@ The bindings are Python callables, which Lua calls through C as it calls ArduPil
 so that the instruction count is the script's alone. They are as strict as the real ones where the
 script could trip: argument counts, integers where the C side takes integers (a float with a
 fraction is an error), ranges, the receive queue's depth and registered ids, parameter table
-limits. Frames are laid out as the C struct mavlink_message_t that receive_chan() hands a script,
-built from pymavlink's own encoding (mavlink_frames.py).
+limits (argument checks, records and the parameters: standin_bindings.py). Frames are laid out
+as the C struct mavlink_message_t that receive_chan() hands a script, built from pymavlink's own
+encoding (mavlink_frames.py).
 """
 
 from __future__ import annotations
 
-import math
 from collections import deque
-from dataclasses import dataclass
 from typing import Any
 
 from lupa import lua53  # ArduPilot embeds Lua 5.3 (libraries/AP_Scripting/lua/src/lua.h)
 
 from service.autopilot.script import SCRIPT_NAME, script_text
 from tests.autopilot.mavlink_frames import message_struct
+from tests.autopilot.standin_bindings import (
+    BindingError,
+    NamedFloat,
+    OutputWrite,
+    ScriptParameters,
+    Text,
+    argcount,
+    integer_arg,
+)
 
 VM_INSTRUCTION_LIMIT = 10000
 QUEUE_LIMIT = 25
@@ -51,50 +59,6 @@ end
 """
 
 
-class BindingError(Exception):
-    """What a binding's luaL_error is: a Lua error in the calling script."""
-
-
-def _integer(value: Any, lo: int, hi: int, what: str) -> int:
-    """luaL_checkinteger plus the generated bindings' range check."""
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise BindingError(f"{what}: number expected, got {value!r}")
-    if isinstance(value, float):
-        if not math.isfinite(value) or not value.is_integer():
-            raise BindingError(f"{what}: number has no integer representation ({value})")
-        value = int(value)
-    if not lo <= value <= hi:
-        raise BindingError(f"{what}: out of range ({value})")
-    return int(value)
-
-
-def _argcount(args: tuple[Any, ...], n: int, what: str) -> None:
-    if len(args) != n:
-        raise BindingError(f"{what}: expected {n} arguments, got {len(args)}")
-
-
-@dataclass(frozen=True)
-class OutputWrite:
-    t_ms: int
-    chan: int  # 0-based, as the binding takes it
-    pwm: int
-    timeout_ms: int
-
-
-@dataclass(frozen=True)
-class Text:
-    t_ms: int
-    severity: int
-    text: str
-
-
-@dataclass(frozen=True)
-class NamedFloat:
-    t_ms: int
-    name: str
-    value: float
-
-
 class StandIn:
     """One ArduSub with rovalloc.lua loaded; the test drives its clock, queue and parameters."""
 
@@ -109,8 +73,6 @@ class StandIn:
         # The vehicle's own parameters (ArduSub 4.7 names by default).
         self.params: dict[str, float] = {"MAV_SYSID": 1.0, "SCR_ENABLE": 1.0}
         self.params.update(params or {})
-        # Values saved in the autopilot's storage: they win over add_param's defaults.
-        self.stored = dict(stored or {})
         self.clock_ms = now_ms
         # ArduPilot builds Lua with LUA_32BITS: millis():toint() is a signed 32-bit integer,
         # negative from 2^31 ms (24.8 days) of uptime on; lupa's Lua has 64-bit integers
@@ -118,8 +80,6 @@ class StandIn:
         self.outputs: list[OutputWrite] = []
         self.texts: list[Text] = []
         self.named: list[NamedFloat] = []
-        self.tables: dict[int, tuple[str, int]] = {}
-        self.table_params: list[tuple[int, int, str, float]] = []
         self.queue: deque[tuple[bytes, int, int]] = deque()
         self.queue_depth: int | None = None
         self.id_slots = 0
@@ -132,6 +92,10 @@ class StandIn:
 
         self.lua = lua53.LuaRuntime(unpack_returned_tuples=True)
         self.lua.execute(_HOOK_LUA)
+        self.script_params = ScriptParameters(self.params, dict(stored or {}), self.lua,
+                                              self._maybe_fail)
+        self.tables = self.script_params.tables
+        self.table_params = self.script_params.table_params
         self.sandbox = self._make_sandbox()
         self._fn: Any = None
         self.period_ms: int | None = None
@@ -255,13 +219,8 @@ class StandIn:
             "register_rx_msgid": self._register_rx_msgid,
             "receive_chan": self._receive_chan,
         })
-        env.param = table({
-            "add_table": self._add_table,
-            "add_param": self._add_param,
-            "get": self._param_get,
-            "set": self._param_set,
-        })
-        env.Parameter = self._parameter
+        env.param = table(self.script_params.bindings())
+        env.Parameter = self.script_params.parameter
         env._G = env
         return env
 
@@ -281,20 +240,20 @@ class StandIn:
         })
 
     def _millis(self, *args: Any) -> Any:
-        _argcount(args, 0, "millis")
+        argcount(args, 0, "millis")
         self._maybe_fail("millis")
         return self._uint32(self.clock_ms)
 
     def _send_text(self, _self: Any, *args: Any) -> None:
-        _argcount(args, 2, "gcs:send_text")
-        severity = _integer(args[0], 0, 7, "gcs:send_text severity")
+        argcount(args, 2, "gcs:send_text")
+        severity = integer_arg(args[0], 0, 7, "gcs:send_text severity")
         if not isinstance(args[1], str):
             raise BindingError("gcs:send_text: text must be a string")
         self._maybe_fail("send_text")
         self.texts.append(Text(self.clock_ms, severity, args[1]))
 
     def _send_named_float(self, _self: Any, *args: Any) -> None:
-        _argcount(args, 2, "gcs:send_named_float")
+        argcount(args, 2, "gcs:send_named_float")
         name, value = args
         if not isinstance(name, str) or len(name) > 10:
             raise BindingError(f"gcs:send_named_float: bad name {name!r}")
@@ -304,31 +263,31 @@ class StandIn:
         self.named.append(NamedFloat(self.clock_ms, name, float(value)))
 
     def _set_output(self, _self: Any, *args: Any) -> None:
-        _argcount(args, 3, "SRV_Channels:set_output_pwm_chan_timeout")
-        chan = _integer(args[0], 0, 15, "set_output_pwm_chan_timeout chan")
-        pwm = _integer(args[1], 0, 65535, "set_output_pwm_chan_timeout pwm")
-        timeout_ms = _integer(args[2], 0, 65535, "set_output_pwm_chan_timeout timeout_ms")
+        argcount(args, 3, "SRV_Channels:set_output_pwm_chan_timeout")
+        chan = integer_arg(args[0], 0, 15, "set_output_pwm_chan_timeout chan")
+        pwm = integer_arg(args[1], 0, 65535, "set_output_pwm_chan_timeout pwm")
+        timeout_ms = integer_arg(args[2], 0, 65535, "set_output_pwm_chan_timeout timeout_ms")
         self._maybe_fail("set_output_pwm_chan_timeout")
         self.outputs.append(OutputWrite(self.clock_ms, chan, pwm, timeout_ms))
 
     def _mavlink_init(self, _self: Any, *args: Any) -> None:
-        _argcount(args, 2, "mavlink:init")
-        depth = _integer(args[0], 0, QUEUE_LIMIT, "mavlink:init depth")
-        n_ids = _integer(args[1], 0, QUEUE_LIMIT, "mavlink:init ids")
+        argcount(args, 2, "mavlink:init")
+        depth = integer_arg(args[0], 0, QUEUE_LIMIT, "mavlink:init depth")
+        n_ids = integer_arg(args[1], 0, QUEUE_LIMIT, "mavlink:init ids")
         if self.queue_depth is None:  # a second init keeps the first buffer, as ArduPilot does
             self.queue_depth = depth
             self.id_slots = n_ids
 
     def _register_rx_msgid(self, _self: Any, *args: Any) -> bool:
-        _argcount(args, 1, "mavlink:register_rx_msgid")
-        msgid = _integer(args[0], 0, (1 << 24) - 1, "register_rx_msgid id")
+        argcount(args, 1, "mavlink:register_rx_msgid")
+        msgid = integer_arg(args[0], 0, (1 << 24) - 1, "register_rx_msgid id")
         if msgid in self.rx_ids or len(self.rx_ids) >= self.id_slots:
             return False
         self.rx_ids.append(msgid)
         return True
 
     def _receive_chan(self, _self: Any, *args: Any) -> tuple[Any, ...] | None:
-        _argcount(args, 0, "mavlink:receive_chan")
+        argcount(args, 0, "mavlink:receive_chan")
         if self.queue_depth is None:
             raise BindingError("RX not initialized")
         self._maybe_fail("receive_chan")
@@ -336,69 +295,3 @@ class StandIn:
             return None
         data, chan, stamp_ms = self.queue.popleft()
         return data, chan, self._uint32(stamp_ms)
-
-    def _add_table(self, _self: Any, *args: Any) -> bool:
-        _argcount(args, 3, "param:add_table")
-        key = _integer(args[0], 0, 200, "add_table key")
-        n = _integer(args[2], 1, 63, "add_table count")
-        prefix = str(args[1])
-        if key in self.tables and self.tables[key][0] != prefix:
-            return False
-        self.tables[key] = (prefix, n)
-        return True
-
-    def _add_param(self, _self: Any, *args: Any) -> bool:
-        _argcount(args, 4, "param:add_param")
-        key = _integer(args[0], 0, 200, "add_param key")
-        index = _integer(args[1], 1, 63, "add_param index")
-        name, default = str(args[2]), float(args[3])
-        if key not in self.tables:
-            return False
-        prefix, n = self.tables[key]
-        full = prefix + name
-        taken = any(k == key and i == index for k, i, _, _ in self.table_params)
-        if index > n or len(full) > 16 or taken:
-            return False
-        self.table_params.append((key, index, full, default))
-        # A value the test set before load stands for one in storage, like `stored`.
-        self.params[full] = self.stored.get(full, self.params.get(full, default))
-        return True
-
-    def _param_get(self, _self: Any, *args: Any) -> float | None:
-        _argcount(args, 1, "param:get")
-        return self.params.get(str(args[0]))
-
-    def _param_set(self, _self: Any, *args: Any) -> bool:
-        _argcount(args, 2, "param:set")
-        name = str(args[0])
-        if name not in self.params:
-            return False
-        self.params[name] = float(args[1])
-        return True
-
-    def _parameter(self, *args: Any) -> Any:
-        """Parameter(): a handle bound by :init(name), read by :get(), written by :set(v)."""
-        _argcount(args, 0, "Parameter")
-        handle = self.lua.table_from({})
-        bound: list[str] = []
-
-        def init(_self: Any, name: str) -> bool:
-            if name not in self.params:
-                return False
-            bound[:] = [name]
-            return True
-
-        def get(_self: Any) -> float | None:
-            if not bound:
-                raise BindingError("Parameter:get on an unbound handle")
-            self._maybe_fail("Parameter:get")
-            return self.params.get(bound[0])
-
-        def set_(_self: Any, value: float) -> bool:
-            if not bound:
-                raise BindingError("Parameter:set on an unbound handle")
-            self.params[bound[0]] = float(value)
-            return True
-
-        handle.init, handle.get, handle.set = init, get, set_
-        return handle
