@@ -22,8 +22,8 @@ import numpy as np
 
 from allocator.allocation import Allocation, OutputPlan
 from allocator.codegen import compile_function, lit
-from allocator.feasibility import garus_ray
-from allocator.kernels import emit_subsystem, garus_sigma
+from allocator.feasibility import garus_ray, garus_sigma
+from allocator.kernels import emit_subsystem
 from allocator.modes import DirectionPolicy
 from allocator.pwm_table import PwmTable
 from allocator.sequence import Coupling

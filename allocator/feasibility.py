@@ -28,6 +28,7 @@ __all__ = [
     "garus_eq8",
     "garus_feasible",
     "garus_ray",
+    "garus_sigma",
     "garus_sum",
     "garus_tau_max",
     "octahedron_volume",
@@ -83,7 +84,8 @@ def garus_feasible(tau: npt.ArrayLike, tau_max: npt.ArrayLike) -> tuple[FloatArr
     return t * scale, scale, False
 
 
-def _octahedron_sum(x: list[float], tau_max: list[float]) -> float:
+def garus_sigma(x: Sequence[float], tau_max: Sequence[float]) -> float:
+    """Eq. (6)'s sum, sum_i |x_i| / tau_i^max; inf when a demanded axis has tau_max 0."""
     total = 0.0
     for xi, m in zip(x, tau_max, strict=True):
         if xi != 0.0:
@@ -101,7 +103,7 @@ def garus_ray(fixed: Sequence[float], u: Sequence[float], tau_max: Sequence[floa
     the first piece that ends above 1. With ``fixed`` = 0 this is eq. (8)'s point.
     """
     p, v, m = list(fixed), list(u), list(tau_max)
-    g0 = _octahedron_sum(p, m)
+    g0 = garus_sigma(p, m)
     if g0 > 1.0 + INSIDE_RTOL:
         return 0.0, True
     if c_max <= 0.0:
@@ -122,7 +124,7 @@ def garus_ray(fixed: Sequence[float], u: Sequence[float], tau_max: Sequence[floa
             reach = c0 + max(1.0 - g0, 0.0) / slope  # where g reaches 1 on this piece
             if reach < end:
                 return reach, False
-        g0 = _octahedron_sum([pi + end * vi for pi, vi in zip(p, v, strict=True)], m)
+        g0 = garus_sigma([pi + end * vi for pi, vi in zip(p, v, strict=True)], m)
         c0 = end
     return c_max, False
 

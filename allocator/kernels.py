@@ -18,11 +18,11 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from allocator.codegen import Lines, compile_function, dot, emit_box_limit, lit
-from allocator.feasibility import INSIDE_RTOL, garus_ray
+from allocator.feasibility import INSIDE_RTOL, garus_ray, garus_sigma
 from allocator.modes import Distribution, Feasibility
 
 __all__ = ["BOUNDED_BACK_RTOL", "NULL_TINY", "TOWARDS", "Kernel", "KernelAnswer", "SmallPlan",
-           "emit_subsystem", "garus_sigma", "make_small_kernel"]
+           "emit_subsystem", "make_small_kernel"]
 
 #: A guard scale-back smaller than this (relative) is rounding at a vertex, not a real overshoot.
 BOUNDED_BACK_RTOL = 1e-9
@@ -71,15 +71,6 @@ class SmallPlan:
     empty_gap: float
     lb: tuple[float, ...]
     ub: tuple[float, ...]
-
-
-def garus_sigma(u: Sequence[float], tau_max: Sequence[float]) -> float:
-    """Eq. (6)'s sum on the unit direction; inf when a demanded axis has tau_max 0."""
-    total = 0.0
-    for ui, tm in zip(u, tau_max, strict=True):
-        if ui != 0.0:
-            total += abs(ui) / tm if tm > 0.0 else math.inf
-    return total
 
 
 def emit_subsystem(p: SmallPlan, demand: Sequence[str], f_out: Sequence[str],
@@ -163,20 +154,31 @@ def emit_subsystem(p: SmallPlan, demand: Sequence[str], f_out: Sequence[str],
     return w.lines
 
 
+def _emit_min_norm_or(w: Lines, p: SmallPlan, tf: Sequence[str], x: Sequence[str], tag: str,
+                      *, scaled: bool) -> None:
+    """The bounded minimum-norm solution of ``tf`` scaled back into the box (``scaled``: also
+    into y0, y1, ..), then ``else:`` opened for the pseudo-inverse path the caller writes
+    (taken when ``mn`` is false: no bounded minimum-norm solution)."""
+    _emit_min_norm(w, p, tf, x)
+    w("if mn:")
+    w.depth += 1
+    emit_box_limit(w, x, list(zip(p.lb, p.ub, strict=True)), "lam", "1.0")
+    w(f"sc_{tag} = s1_{tag} * lam")
+    w(f"bb_{tag} = lam < {lit(1.0 - BOUNDED_BACK_RTOL)}")
+    if scaled:
+        for j, xj in enumerate(x):
+            w(f"y{j} = {xj} * lam")
+    w.depth -= 1
+    w("else:")
+    w.depth += 1
+
+
 def _emit_stage2(w: Lines, p: SmallPlan, tf: Sequence[str], f_out: Sequence[str],
                  u: Sequence[str], x: Sequence[str], tag: str) -> None:
     """Stage 2 for ``tf`` = c·u, then the guard along u and the final clip into f_out."""
     bounds = list(zip(p.lb, p.ub, strict=True))
     if p.distribution is Distribution.MIN_NORM:
-        _emit_min_norm(w, p, tf, x)
-        w("if mn:")
-        w.depth += 1
-        emit_box_limit(w, x, bounds, "lam", "1.0")
-        w(f"sc_{tag} = s1_{tag} * lam")
-        w(f"bb_{tag} = lam < {lit(1.0 - BOUNDED_BACK_RTOL)}")
-        w.depth -= 1
-        w("else:")
-        w.depth += 1
+        _emit_min_norm_or(w, p, tf, x, tag, scaled=False)
     # Pseudo-inverse (chosen, or the fallback for an unattainable pass-through demand): along
     # the direction, then scaled back inside the box. Never clipped per thruster.
     for xj, row in zip(x, p.pinv_rows, strict=True):
@@ -247,17 +249,7 @@ def _emit_fixed(w: Lines, p: SmallPlan, demand: Sequence[str], fixed: Sequence[s
         w(f"{name} = {ei} + {ui} * c")
     bounds = list(zip(p.lb, p.ub, strict=True))
     if p.distribution is Distribution.MIN_NORM:
-        _emit_min_norm(w, p, tf_out, x)
-        w("if mn:")
-        w.depth += 1
-        emit_box_limit(w, x, bounds, "lam", "1.0")
-        w(f"sc_{tag} = s1_{tag} * lam")
-        w(f"bb_{tag} = lam < {lit(1.0 - BOUNDED_BACK_RTOL)}")
-        for j, xj in enumerate(x):
-            w(f"y{j} = {xj} * lam")
-        w.depth -= 1
-        w("else:")
-        w.depth += 1
+        _emit_min_norm_or(w, p, tf_out, x, tag, scaled=True)
     # The pseudo-inverse from the fixed part: a = T+ e, then along T+ u while inside the box.
     a = [f"a{j}" for j in range(n)]
     w("inbox = True")

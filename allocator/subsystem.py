@@ -16,15 +16,14 @@ import numpy as np
 import numpy.typing as npt
 
 from allocator.distribution import BoundedMinNorm, weighted_pinv
-from allocator.feasibility import ZonotopeFacets, garus_ray, garus_tau_max, symmetric_limits
-from allocator.kernels import (
-    BOUNDED_BACK_RTOL,
-    Kernel,
-    KernelAnswer,
-    SmallPlan,
+from allocator.feasibility import (
+    ZonotopeFacets,
+    garus_ray,
     garus_sigma,
-    make_small_kernel,
+    garus_tau_max,
+    symmetric_limits,
 )
+from allocator.kernels import BOUNDED_BACK_RTOL, Kernel, KernelAnswer, SmallPlan, make_small_kernel
 from allocator.modes import Distribution, Feasibility
 
 __all__ = ["BOUNDED_BACK_RTOL", "SubsystemAnswer", "SubsystemSolver"]
