@@ -18,8 +18,9 @@ import argparse
 import dataclasses
 import re
 import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from service.data import shipped_file
 
@@ -31,24 +32,26 @@ _MODES = ("script", "rc_override", "servo")
 _NET_URL = re.compile(r"^(udpin|udpout|udp|tcp|tcpin):([^:]+|\[[0-9a-fA-F:]+\]):(\d{1,5})$")
 
 
-def _positive_seconds(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
-    if not 0.5 <= value <= 600.0:
-        raise argparse.ArgumentTypeError(f"must be within 0.5 .. 600 s, got {text!r}")
-    return value
+_Value = TypeVar("_Value", int, float)
 
 
-def _system_id(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a system id, got {text!r}") from None
-    if not 1 <= value <= 255:
-        raise argparse.ArgumentTypeError(f"must be within 1 .. 255, got {text!r}")
-    return value
+def _within(convert: Callable[[str], _Value], low: _Value, high: _Value, expected: str,
+            unit: str = "") -> Callable[[str], _Value]:
+    """An argparse type: `convert` the text, refuse it outside [low, high]."""
+    def parse(text: str) -> _Value:
+        try:
+            value = convert(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}") from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(
+                f"must be within {low:g} .. {high:g}{unit}, got {text!r}")
+        return value
+    return parse
+
+
+_positive_seconds = _within(float, 0.5, 600.0, "seconds", " s")
+_system_id = _within(int, 1, 255, "a system id")
 
 
 def register(subparsers: Any) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
 import sys
 from collections.abc import Callable, Sequence
@@ -13,69 +14,20 @@ from service import version
 # Each subcommand is registered by the module that owns it, imported only when the parser is
 # built: `rovalloc run` builds the parser of `run` alone, so the daemon starts without importing
 # the simulator, the demo and the tools (a few hundred ms on the vehicle's computer).
-
-
-def _run(subparsers: Any) -> None:
-    from service.cli import run
-
-    run.register(subparsers)
-
-
-def _setup_autopilot(subparsers: Any) -> None:
-    from service.autopilot import setup_cli
-
-    setup_cli.register(subparsers)
-
-
-def _check_config(subparsers: Any) -> None:
-    from service.cli import check
-
-    check.register(subparsers)
-
-
-def _allocate(subparsers: Any) -> None:
-    from service.cli import tools
-
-    tools.register_allocate(subparsers)
-
-
-def _envelope(subparsers: Any) -> None:
-    from service.cli import tools
-
-    tools.register_envelope(subparsers)
-
-
-def _sim(subparsers: Any) -> None:
-    from simulator import cli
-
-    cli.register(subparsers)
-
-
-def _demo(subparsers: Any) -> None:
-    from demo import run
-
-    run.register(subparsers)
-
-
-def _param_metadata(subparsers: Any) -> None:
-    from service.params import metadata
-
-    metadata.register(subparsers)
-
-
 # What `rovalloc --help` lists, in the order a user meets them: run the daemon, set the
 # autopilot up for it, check a file, try the allocator, simulate, the demo, metadata for a
-# ground station.
-SUBCOMMANDS: tuple[tuple[str, Callable[[Any], None]], ...] = (
-    ("run", _run),
-    ("setup-autopilot", _setup_autopilot),
-    ("check-config", _check_config),
-    ("allocate", _allocate),
-    ("envelope", _envelope),
-    ("sim", _sim),
-    ("demo", _demo),
-    ("param-metadata", _param_metadata),
+# ground station. Each: (name, module, its function that adds the subcommand to the parser).
+SUBCOMMANDS: tuple[tuple[str, str, str], ...] = (
+    ("run", "service.cli.run", "register"),
+    ("setup-autopilot", "service.autopilot.setup_cli", "register"),
+    ("check-config", "service.cli.check", "register"),
+    ("allocate", "service.cli.tools", "register_allocate"),
+    ("envelope", "service.cli.tools", "register_envelope"),
+    ("sim", "simulator.cli", "register"),
+    ("demo", "demo.run", "register"),
+    ("param-metadata", "service.params.metadata", "register"),
 )
+_NAMES = frozenset(name for name, _, _ in SUBCOMMANDS)
 
 
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:
@@ -88,8 +40,9 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"%(prog)s {version()}",
                         help="print the version and exit")
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for name, add in SUBCOMMANDS:
+    for name, module, register in SUBCOMMANDS:
         if only is None or only == name:
+            add: Callable[[Any], None] = getattr(importlib.import_module(module), register)
             add(subparsers)
     return parser
 
@@ -106,7 +59,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the `rovalloc` console script; returns the process exit status."""
     try:
         args_list = list(sys.argv[1:] if argv is None else argv)
-        named = args_list[0] if args_list and args_list[0] in dict(SUBCOMMANDS) else None
+        named = args_list[0] if args_list and args_list[0] in _NAMES else None
         parser = build_parser(named)
         try:
             args = parser.parse_args(args_list)
