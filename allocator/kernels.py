@@ -119,18 +119,7 @@ def emit_subsystem(p: SmallPlan, demand: Sequence[str], f_out: Sequence[str],
         w(f"ok_{tag} = {cap} >= 1.0")
         w(f"c = m * {cap}")
     if p.feasibility is Feasibility.EXACT:
-        w("limit = inf")
-        for a0, a1, a2, h_plus, h_minus in p.facet_pairs:
-            w(f"ct = {dot((a0, a1, a2), u)}")
-            w(f"if ct > {lit(TOWARDS)}:")
-            w(f"    r = {lit(h_plus)} / ct")
-            w("    if r < limit:")
-            w("        limit = r")
-            if math.isfinite(h_minus):
-                w(f"elif ct < {lit(-TOWARDS)}:")
-                w(f"    r = {lit(h_minus)} / -ct")
-                w("    if r < limit:")
-                w("        limit = r")
+        _emit_facet_limit(w, p, u)
         w("if limit < c:" if cap is not None else "if limit < m:")
         w(f"    c, ok_{tag} = (limit if limit > 0.0 else 0.0), False")
     elif p.feasibility is Feasibility.GARUS:
@@ -152,6 +141,31 @@ def emit_subsystem(p: SmallPlan, demand: Sequence[str], f_out: Sequence[str],
         w(f"if sc_{tag} > {cap}:")
         w(f"    sc_{tag} = {cap}")
     return w.lines
+
+
+def _emit_facet_limit(w: Lines, p: SmallPlan, u: Sequence[str],
+                      e: Sequence[str] | None = None) -> None:
+    """``limit``: the largest c with c·u (``e`` + c·u with a fixed part) inside every facet
+    pair's half-spaces; with a fixed part, ``out`` is set when ``e`` itself is outside."""
+    w("limit = inf")
+    for a0, a1, a2, h_plus, h_minus in p.facet_pairs:
+        w(f"ct = {dot((a0, a1, a2), u)}")
+        if e is not None:
+            w(f"ce = {dot((a0, a1, a2), e)}")
+        w(f"if ct > {lit(TOWARDS)}:")
+        w(f"    r = {lit(h_plus) if e is None else f'({lit(h_plus)} - ce)'} / ct")
+        w("    if r < limit:")
+        w("        limit = r")
+        if math.isfinite(h_minus):
+            w(f"elif ct < {lit(-TOWARDS)}:")
+            w(f"    r = {lit(h_minus) if e is None else f'({lit(h_minus)} + ce)'} / -ct")
+            w("    if r < limit:")
+            w("        limit = r")
+        if e is not None:
+            tol = INSIDE_RTOL * max(abs(h_plus), abs(h_minus) if math.isfinite(h_minus) else 0.0)
+            w(f"if ce > {lit(h_plus + tol)}" + (f" or ce < {lit(-h_minus - tol)}:"
+                                                 if math.isfinite(h_minus) else ":"))
+            w("    out = True")
 
 
 def _emit_min_norm_or(w: Lines, p: SmallPlan, tf: Sequence[str], x: Sequence[str], tag: str,
@@ -219,23 +233,7 @@ def _emit_fixed(w: Lines, p: SmallPlan, demand: Sequence[str], fixed: Sequence[s
     w("out = False")
     w("c = m")
     if p.feasibility is Feasibility.EXACT:
-        w("limit = inf")
-        for a0, a1, a2, h_plus, h_minus in p.facet_pairs:
-            w(f"ct = {dot((a0, a1, a2), u)}")
-            w(f"ce = {dot((a0, a1, a2), e)}")
-            w(f"if ct > {lit(TOWARDS)}:")
-            w(f"    r = ({lit(h_plus)} - ce) / ct")
-            w("    if r < limit:")
-            w("        limit = r")
-            if math.isfinite(h_minus):
-                w(f"elif ct < {lit(-TOWARDS)}:")
-                w(f"    r = ({lit(h_minus)} + ce) / -ct")
-                w("    if r < limit:")
-                w("        limit = r")
-            tol = INSIDE_RTOL * max(abs(h_plus), abs(h_minus) if math.isfinite(h_minus) else 0.0)
-            w(f"if ce > {lit(h_plus + tol)}" + (f" or ce < {lit(-h_minus - tol)}:"
-                                                 if math.isfinite(h_minus) else ":"))
-            w("    out = True")
+        _emit_facet_limit(w, p, u, e)
         w("if out:")
         w("    c = 0.0")
         w("elif limit < m:")
