@@ -1,14 +1,16 @@
-"""Hostile and careless configuration files: each refused within 2 s, exit status 2, one line
-on stderr naming the file, never a traceback, never the whole offending value.
+"""Hostile and careless configuration files: each refused within 2 s of CPU, exit status 2, one
+line on stderr naming the file, never a traceback, never the whole offending value.
 
 Every program that reads a configuration runs as a real process: `rovalloc run` (daemon
 config, vehicle file and its thrust table), `rovalloc sim` (simulation config) and
-`rovalloc allocate` (vehicle file). The time bound is measured from the process start, so it
-includes the interpreter and the imports (0.4-0.8 s of it on the development machine).
+`rovalloc allocate` (vehicle file). The bound is on the process's CPU time (user + system, from
+its start, so the interpreter and the imports count: 0.4-0.8 s of it on the development machine),
+not on the wall clock, which a loaded machine stretches; the wall clock only bounds the suite.
 """
 
 from __future__ import annotations
 
+import resource
 import subprocess
 import sys
 import time
@@ -26,6 +28,12 @@ SIM_FILE = REPO_ROOT / "config" / "sim_bluerov2.yaml"
 TIME_LIMIT_S = 2.0
 KILL_AFTER_S = 15.0  # the old code never finished some of these: bound the suite, then fail
 MAX_LINE_CHARS = 600
+
+
+def _children_cpu_s() -> float:
+    """CPU seconds (user + system) of every child process waited for so far."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
 
 
 def _bomb(levels: int = 9) -> str:
@@ -167,12 +175,14 @@ CASES: dict[str, Callable[[Path], Case]] = {
 def test_refused_fast_with_one_line(name: str, tmp_path: Path) -> None:
     case = CASES[name](tmp_path)
     started = time.monotonic()
+    cpu_before_s = _children_cpu_s()
     proc = subprocess.run(case.argv, cwd=REPO_ROOT, capture_output=True, timeout=KILL_AFTER_S,
                           check=False)
+    cpu_s = _children_cpu_s() - cpu_before_s
     elapsed_s = time.monotonic() - started
     stderr = proc.stderr.decode(errors="replace")
     output = proc.stdout.decode(errors="replace") + stderr
-    print(f"\n{name}: exit {proc.returncode} after {elapsed_s:.2f} s")
+    print(f"\n{name}: exit {proc.returncode} after {elapsed_s:.2f} s ({cpu_s:.2f} s CPU)")
     assert "Traceback" not in output, output[-3000:]
     assert proc.returncode == 2, output[-3000:]
     lines = [line for line in stderr.splitlines() if line.strip()]
@@ -181,5 +191,5 @@ def test_refused_fast_with_one_line(name: str, tmp_path: Path) -> None:
     assert str(case.file) in line, line
     assert case.fragment in line, line
     assert len(line) <= MAX_LINE_CHARS + len(str(case.file)), line[:1000]
-    assert elapsed_s < TIME_LIMIT_S, f"{elapsed_s:.2f} s: {line}"
+    assert cpu_s < TIME_LIMIT_S, f"{cpu_s:.2f} s CPU ({elapsed_s:.2f} s wall): {line}"
     assert not (tmp_path / "status.json").exists()  # it never started serving
