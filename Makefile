@@ -63,11 +63,12 @@ typecheck: $(STAMP)
 param-metadata: $(STAMP)
 	$(BIN)/rovalloc param-metadata --config config/daemon.yaml --out config/rovalloc-params.json
 
-# docs/config-reference.md and docs/vehicle-reference.md are generated from the configuration's
-# declarations (tests compare)
+# docs/config-reference.md, docs/vehicle-reference.md and docs/sim-config-reference.md are
+# generated from the configuration files' declarations (tests compare)
 config-reference: $(STAMP)
 	$(BIN)/python -m service.config.reference docs/config-reference.md
 	$(BIN)/python -m allocator.declare_reference docs/vehicle-reference.md
+	$(BIN)/python -m simulator.config_reference docs/sim-config-reference.md
 
 # service/mqtt/schemas/*.json (package data) from the payload models (a test compares)
 mqtt-schemas: $(STAMP)

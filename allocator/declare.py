@@ -194,6 +194,8 @@ def _key(loc: tuple[int | str, ...], indexed: bool, prefix: str) -> str:
         if isinstance(part, int):
             if indexed:
                 key += f"[{part}]"
+        elif part == "[key]":  # pydantic's mark for an error in a mapping's key, not its value
+            continue
         else:
             key = f"{key}.{part}" if key else str(part)
     return key or "<root>"

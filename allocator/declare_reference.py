@@ -51,7 +51,7 @@ def _type(prop: dict[str, Any], defs: dict[str, Any]) -> str:
     if kind == "array" and "prefixItems" in prop:
         items = [_type(p, defs) for p in prop["prefixItems"]]
         if len(set(items)) == 1:
-            return f"list of {len(items)} {items[0]}"
+            return f"list of {len(items)} {items[0]}s"
         return f"list of {', '.join(items)}"
     if kind == "array":
         return f"list of {_type(prop.get('items', {}), defs)}"
@@ -67,12 +67,17 @@ def _bounds(prop: dict[str, Any], defs: dict[str, Any]) -> str:
         if inner.get("type") != "null":
             return _bounds(inner, defs)
     if prop.get("type") == "array":
-        inner = _bounds(prop.get("items", {}), defs)
-        return f"each {inner}" if inner else ""
-    low = ("[", prop["minimum"]) if "minimum" in prop else (
-        ("(", prop["exclusiveMinimum"]) if "exclusiveMinimum" in prop else None)
-    high = ("]", prop["maximum"]) if "maximum" in prop else (
-        (")", prop["exclusiveMaximum"]) if "exclusiveMaximum" in prop else None)
+        items = prop.get("prefixItems") or [prop.get("items", {})]
+        inner = {_bounds(item, defs) for item in items}
+        return f"each {inner.pop()}" if len(inner) == 1 and "" not in inner else ""
+    low = high = None
+    # JSON schema's names, or pydantic's own where a constraint sits on a validated value
+    for key, mark in (("minimum", "["), ("ge", "["), ("exclusiveMinimum", "("), ("gt", "(")):
+        if key in prop:
+            low = (mark, prop[key])
+    for key, mark in (("maximum", "]"), ("le", "]"), ("exclusiveMaximum", ")"), ("lt", ")")):
+        if key in prop:
+            high = (mark, prop[key])
     if low is None and high is None:
         return ""
     low_text = f"{low[0]}{low[1]:g}" if low else "(-inf"
