@@ -121,6 +121,7 @@ class AssistController:
         self._last_s: float | None = None
         self._last_total: tuple[float, ...] = _ZERO6  # pilot + correction, last cycle
         self._last_correction: tuple[float, ...] = _ZERO6
+        self._queued_depth_m: float | None = None  # commanded before the mode was engaged
 
     @classmethod
     def for_vehicle(cls, vehicle: Vehicle, gains: AssistGains | None = None) -> AssistController:
@@ -167,10 +168,14 @@ class AssistController:
     def set_depth_target(self, depth_m: float, snapshot: EstimateSnapshot) -> bool:
         """Go to ``depth_m`` (m, down) at the pilot's climb or descent rate and hold it, in
         DEPTH_HOLD (like SET_POSITION_TARGET_GLOBAL_INT's altitude in ArduSub's ALT_HOLD);
-        False in other modes or for a non-finite depth."""
+        False in other modes or for a non-finite depth. Given before a newly accepted mode
+        is engaged (the next update), it is applied right after the engagement."""
         now_m = snapshot.depth_m
         if self._mode is not AssistMode.DEPTH_HOLD or now_m is None or not math.isfinite(depth_m):
             return False
+        if self._pending:
+            self._queued_depth_m = float(depth_m)
+            return True
         g = self.gains
         rate = g.descent_rate_max_m_s if depth_m > now_m else g.climb_rate_max_m_s
         self._depth.set_target(float(depth_m), rate, now_m)
@@ -300,11 +305,15 @@ class AssistController:
                 horizontal = down_b[0] * pilot[_X] + down_b[1] * pilot[_Y]
                 seed = vertical - (1.0 - g.tilt_ff) * horizontal
             self._depth.engage(now_s, snap.depth_m, rate, seed, g.depth_settle_m_s)
+            queued, self._queued_depth_m = self._queued_depth_m, None
+            if queued is not None:
+                self.set_depth_target(queued, snap)
         elif self._depth.target is not None:
             self._depth.release()
 
     def _release_all(self) -> None:
         self._pending = False
+        self._queued_depth_m = None
         self._previous_mode = AssistMode.MANUAL
         self._depth.release()
         self._yaw.release()

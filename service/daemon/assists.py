@@ -12,7 +12,10 @@ endpoint's receive time; the streams are asked for (MAV_CMD_SET_MESSAGE_INTERVAL
 (ArduPilot forgets the intervals). Modes: parameter ``AS_MODE`` (ArduSub's numbers: 19 MANUAL,
 0 STABILIZE, 2 DEPTH HOLD), MAV_CMD_DO_SET_MODE addressed to our component (param2 the custom
 mode; DENIED with the reason as STATUSTEXT), shown in our HEARTBEAT's custom_mode. Gains:
-the ``AS_*`` parameters of `AssistGains`, live. See ``docs/assist.md``.
+the ``AS_*`` parameters of `AssistGains`, live. A commanded depth in DEPTH HOLD:
+SET_POSITION_TARGET_GLOBAL_INT (alt) or SET_POSITION_TARGET_LOCAL_NED (z) addressed to our
+component (`service.daemon.position_target`; a refusal is counted, logged and said as
+STATUSTEXT, rate-limited). See ``docs/assist.md``.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ from typing import Any
 
 from allocator import Allocation, Allocator, Vehicle
 from mavlink_bridge import mavlink2
+from mavlink_bridge.ratelimit import RateLimiter
 from service.assist import (
     NO_SATURATION,
     TELEMETRY_INTERVALS_US,
@@ -38,6 +42,7 @@ from service.assist import (
     split_for_allocation,
     subsystem_of_dof,
 )
+from service.daemon.position_target import PositionTargetCounters, depth_request
 from service.params.assist_params import GAIN_IDS, MODE_PARAM
 
 __all__ = ["DaemonAssists"]
@@ -49,6 +54,9 @@ _DENIED = int(mavlink2.MAV_RESULT_DENIED)
 _INFO = mavlink2.MAV_SEVERITY_INFO
 _WARNING = mavlink2.MAV_SEVERITY_WARNING
 _SET_MESSAGE_INTERVAL = int(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL)
+_SET_MODE = int(mavlink2.MAV_CMD_DO_SET_MODE)
+_INPUTS = frozenset(("ATTITUDE", "SCALED_PRESSURE2", "GLOBAL_POSITION_INT"))
+_TEXT_INTERVAL_S = 2.0  # per outcome: a streamed target must not flood the ground station
 
 
 class DaemonAssists:
@@ -71,6 +79,9 @@ class DaemonAssists:
         self.last_depth_target_m: float | None = None
         self.last_heading_target_rad: float | None = None
         self.stream_requests_sent = 0
+        self.targets = PositionTargetCounters()
+        self._engaged = False  # as of the last cycle
+        self._texts = RateLimiter(_TEXT_INTERVAL_S)
         mode = AssistMode.from_custom_mode(int(values.get(MODE_PARAM, 19)))
         self._wanted = mode if mode is not None and mode is not AssistMode.MANUAL else None
 
@@ -80,16 +91,19 @@ class DaemonAssists:
         return self.controller.mode
 
     # ------------------------------------------------------------------ sensing
-    def on_autopilot(self, msg: Any, rx_s: float) -> None:
-        """One message of the autopilot (dated by its reception)."""
+    def on_autopilot(self, msg: Any, rx_s: float) -> bool:
+        """One message of the autopilot (dated by its reception); whether it was a sensor's."""
         kind = msg.get_type()
+        if kind not in _INPUTS:
+            return False
         if kind == "ATTITUDE":
             self.estimate.feed_attitude(rx_s, msg.roll, msg.pitch, msg.yaw, msg.rollspeed,
                                         msg.pitchspeed, msg.yawspeed)
         elif kind == "SCALED_PRESSURE2":
             self.estimate.feed_pressure(rx_s, msg.press_abs)
-        elif kind == "GLOBAL_POSITION_INT":
+        else:
             self.estimate.feed_relative_alt(rx_s, msg.relative_alt)
+        return True
 
     def stream_requests(self, target_system: int, target_component: int) -> list[Any]:
         """MAV_CMD_SET_MESSAGE_INTERVAL for each stream the assists need."""
@@ -106,6 +120,10 @@ class DaemonAssists:
         if change is not ModeChange.REFUSED:
             self._sync_param()
         return change, text
+
+    def on_command(self, msg: Any) -> int | None:
+        """A COMMAND_LONG addressed to us: the result of the assists' own, None for others."""
+        return self.on_set_mode(msg) if msg.command == _SET_MODE else None
 
     def on_set_mode(self, msg: Any) -> int:
         """MAV_CMD_DO_SET_MODE addressed to us: param2 is the custom mode."""
@@ -134,6 +152,48 @@ class DaemonAssists:
             return
         self.controller.set_gains(gains)
 
+    def on_position_target(self, msg: Any, system_id: int, component_id: int) -> bool:
+        """SET_POSITION_TARGET_GLOBAL_INT / _LOCAL_NED: its z as DEPTH HOLD's target, if it
+        is addressed to (``system_id``, ``component_id``) exactly; whether it was taken."""
+        if (msg.target_system, msg.target_component) != (system_id, component_id):
+            self.targets.not_ours += 1
+            return False
+        request = depth_request(msg)
+        snap = self.estimate.snapshot(time.monotonic())
+        reason, detail = request.refused, request.detail
+        key = ""  # of the STATUSTEXT's rate limit: the reason's unless said
+        if not reason:
+            reason, detail = self._target_refusal(snap.depth_m)
+        if not reason and snap.depth_m is not None:
+            depth_m = request.depth_m(snap.depth_m)
+            if not 0.0 <= depth_m <= self.estimate.config.depth_max_m:
+                reason, detail = "bad_value", f"{depth_m:.2f} m out of range"
+                key = "range"
+            elif self.controller.set_depth_target(depth_m, snap):
+                self.targets.accepted += 1
+                self._say_once("accepted", _INFO, f"ASSIST: depth target {depth_m:.2f} m")
+                return True
+            else:  # the controller's own checks, the same as _target_refusal's
+                reason, detail = "wrong_mode", "refused by DEPTH HOLD"
+        setattr(self.targets, reason, getattr(self.targets, reason) + 1)
+        self._say_once(key or reason, _WARNING, f"ASSIST: target refused: {detail}")
+        return False
+
+    def _target_refusal(self, depth_m: float | None) -> tuple[str, str]:
+        """Why DEPTH HOLD cannot take a target now: (counter, reason), empty if it can."""
+        if self.mode is not AssistMode.DEPTH_HOLD:
+            return "wrong_mode", "not in DEPTH HOLD"
+        if not self._engaged:
+            return "disengaged", "disarmed or in failsafe"
+        if depth_m is None:
+            return "no_depth", "no depth"
+        return "", ""
+
+    def _say_once(self, key: str, severity: int, text: str) -> None:
+        """Said (and logged) at most once per ``_TEXT_INTERVAL_S`` per outcome."""
+        if self._texts.allow(key) is not None:
+            self.notify(severity, text)
+
     def _sync_param(self) -> None:
         if self.set_param is not None:
             self.set_param(MODE_PARAM, float(int(self.mode)))
@@ -156,6 +216,7 @@ class DaemonAssists:
                 self._sync_param()  # a stale-sensor drop
         self.last_depth_target_m = out.depth_target_m
         self.last_heading_target_rad = out.heading_target_rad
+        self._engaged = engaged
         if not engaged:
             self.feedback = NO_SATURATION
             return neutral
@@ -187,4 +248,5 @@ class DaemonAssists:
             "heading_target_rad": self.last_heading_target_rad,
             "stream_requests": self.stream_requests_sent,
             "accepted": dict(self.estimate.accepted),
+            "position_targets": self.targets.as_dict(),
         }

@@ -41,6 +41,7 @@ from service.daemon.announce import Announcer
 from service.daemon.control import FailsafeEvent, ThrustControl
 from service.daemon.identify import answer_identification
 from service.daemon.notify import SdNotifier
+from service.daemon.position_target import POSITION_TARGETS
 from service.daemon.status import daemon_status, log_counters, make_mqtt_link, write_daemon_status
 from service.daemon.stop_signals import StopSignals
 from service.daemon.telemetry import heartbeat_message, subsystem_scale_names, telemetry_messages
@@ -54,8 +55,7 @@ _log = logging.getLogger(__name__)
 _NEUTRAL_REPEATS = 3  # on the way out: UDP may drop one frame
 _GOODBYE_TIMEOUT_S = 3.0
 _PARAM_FLUSH_TIMEOUT_S = 2.0
-_ASSIST_INPUTS = frozenset(("ATTITUDE", "SCALED_PRESSURE2", "GLOBAL_POSITION_INT"))
-_SET_MODE = int(mavlink2.MAV_CMD_DO_SET_MODE)
+_FOR_US = POSITION_TARGETS | {"COMMAND_LONG"}  # handled here when addressed to us (+ PARAM_*)
 
 
 class _StopRequested(Exception):
@@ -121,7 +121,7 @@ class Daemon:
         if mtype == "MANUAL_CONTROL":
             if self.control.on_manual_control(msg, endpoint):
                 self.link.on_manual_control(msg)
-        elif not for_us or (mtype != "COMMAND_LONG" and not mtype.startswith("PARAM_")):
+        elif not for_us or not (mtype in _FOR_US or mtype.startswith("PARAM_")):
             return
         elif msg.get_srcSystem() not in self._gcs_ids:
             # arming and tuning are the pilot's: the same senders as MANUAL_CONTROL
@@ -129,6 +129,8 @@ class Daemon:
             endpoint.counters.rejected_sender += 1
         elif mtype == "COMMAND_LONG":
             self._on_command(msg)
+        elif mtype in POSITION_TARGETS:
+            self.control.assists.on_position_target(msg, self.system_id, self.component_id)
         else:
             self.params.handle(msg, peer)
 
@@ -146,8 +148,7 @@ class Daemon:
             mtype = msg.get_type()
             if mtype == "HEARTBEAT":
                 self._announce.heartbeat(time.monotonic())
-            elif mtype in _ASSIST_INPUTS:
-                self.control.assists.on_autopilot(msg, endpoint.rx_time_s)
+            elif self.control.assists.on_autopilot(msg, endpoint.rx_time_s):
                 return
             if self.link.on_message(msg, for_us):
                 self._announce.refused(msg, self.control.output.counters.ack_failures)
@@ -155,9 +156,8 @@ class Daemon:
     def _on_command(self, msg: Any) -> None:
         if msg.target_component != self.component_id:
             return  # broadcast commands are the autopilot's business (the router forwarded it)
-        if msg.command == _SET_MODE:
-            result = self.control.assists.on_set_mode(msg)
-        else:
+        result = self.control.assists.on_command(msg)  # DO_SET_MODE, or None
+        if result is None:
             result = answer_identification(msg, self.gcs, self.link.on_command)
         if self.gcs is not None:
             self.gcs.send(command_ack(msg.command, result, target_system=msg.get_srcSystem(),

@@ -271,3 +271,19 @@ def test_split_puts_the_axes_a_mode_takes_over_into_the_priority() -> None:
     # the split never changes the sum the controller asked for
     assert [a + b for a, b in zip(part, prio, strict=True)] == [
         a + b for a, b in zip(pilot, corr, strict=True)]
+
+
+def test_a_depth_target_given_before_engagement_is_applied_after_it() -> None:
+    bench = Bench()
+    bench.step()
+    assert not bench.ctl.set_depth_target(3.0, bench.snap())  # MANUAL: refused
+    assert bench.ctl.request_mode(AssistMode.DEPTH_HOLD, bench.snap())[0] is ModeChange.ACCEPTED
+    assert bench.ctl.set_depth_target(3.0, bench.snap())  # accepted, not engaged yet
+    bench.step()
+    assert bench.out.depth_target_m == pytest.approx(3.0)  # not the 2.0 m of engagement
+    assert not bench.ctl.set_depth_target(math.nan, bench.snap())
+    bench.ctl.request_mode(AssistMode.MANUAL, bench.snap())
+    bench.step()
+    assert bench.ctl.request_mode(AssistMode.DEPTH_HOLD, bench.snap())[0] is ModeChange.ACCEPTED
+    bench.step()
+    assert bench.out.depth_target_m == pytest.approx(2.0, abs=0.01)  # the old target forgotten

@@ -74,3 +74,57 @@ def test_depth_hold_needs_a_depth_source_and_drops_when_it_goes_stale(
         sensors.stop.set()
         sensors.join()
 
+
+
+def _depth_target(gcs: MavPeer, alt_m: float, *, frame: int = 6, component: int = 191,
+                  mask: int = 0b0000_1101_1111_1011, sticks: bool = True) -> None:
+    if sticks:  # pilot input first: out of failsafe, the loops engaged
+        gcs.send(gcs.mav.manual_control_encode(1, 0, 0, 500, 0, 0))
+    gcs.send(gcs.mav.set_position_target_global_int_encode(
+        0, 1, component, frame, mask, 0, 0, alt_m, 0, 0, 0, 0, 0, 0, 0, 0))
+
+
+def _refusal(gcs: MavPeer, word: str) -> str:
+    text = gcs.recv("STATUSTEXT", 2.0, lambda m: "target refused" in m.text
+                    and word in m.text)
+    assert text is not None, f"no refusal saying {word!r}"
+    return str(text.text)
+
+
+def test_a_commanded_depth_is_taken_in_depth_hold_only(
+        start: Any, gcs_for: Any, autopilot: FakeArduSub) -> None:
+    daemon = start(ARMED)
+    gcs = gcs_for(daemon)
+    sensors = _Sensors(autopilot)
+    sensors.start()
+    try:
+        time.sleep(0.5)
+        _depth_target(gcs, -3.0, sticks=False)
+        _refusal(gcs, "not in DEPTH HOLD")  # MANUAL
+        assert _set_mode(gcs, 2) == int(mavlink2.MAV_RESULT_ACCEPTED)
+        _depth_target(gcs, -3.0, sticks=False)  # no pilot input yet: in failsafe
+        _refusal(gcs, "failsafe")
+        _depth_target(gcs, -3.0, frame=5)  # MAV_FRAME_GLOBAL_INT: above mean sea level
+        _refusal(gcs, "frame 5")
+        _depth_target(gcs, float("nan"))
+        _refusal(gcs, "not finite")
+        _depth_target(gcs, -3.0, mask=0b0000_1101_1111_1111)  # z ignored too
+        _refusal(gcs, "z ignored")
+        _depth_target(gcs, 5.0)  # 5 m above the surface
+        _refusal(gcs, "out of range")
+        _depth_target(gcs, -3.0, component=0)  # the autopilot's business: forwarded
+        assert autopilot.recv("SET_POSITION_TARGET_GLOBAL_INT", 2.0) is not None
+        status = daemon.wait_status(lambda s: s["assist"]["position_targets"]["not_ours"] == 1)
+        assert status["assist"]["depth_target_m"] == pytest.approx(2.0, abs=0.05)
+
+        _depth_target(gcs, -3.0)
+        said = gcs.recv("STATUSTEXT", 2.0, lambda m: "depth target 3.00 m" in m.text)
+        assert said is not None
+        status = daemon.wait_status(lambda s: s["assist"]["position_targets"]["accepted"] == 1)
+        assert status["assist"]["depth_target_m"] == pytest.approx(3.0)
+        assert status["assist"]["position_targets"] == {
+            "accepted": 1, "not_ours": 1, "z_ignored": 1, "bad_frame": 1, "bad_value": 2,
+            "wrong_mode": 1, "no_depth": 0, "disengaged": 1}
+    finally:
+        sensors.stop.set()
+        sensors.join()
