@@ -1,25 +1,32 @@
 """Pilot assists end to end over UDP: the daemon holds depth on the simulator's ArduSub telemetry.
 
-Real time (the assists date their samples by reception, as on the vehicle), ATTITUDE at 50 Hz;
+Real time, not lockstep or a faster simulation: the assists date their samples by reception and
+step their loops on the daemon's clock, as on the vehicle, so a simulation running N times
+faster would hand them a plant N times faster than the one they were tuned for. ATTITUDE at 50 Hz;
 the daemon asks for SCALED_PRESSURE2 itself after its preflight (MAV_CMD_SET_MESSAGE_INTERVAL);
 DEPTH HOLD is selected with MAV_CMD_DO_SET_MODE to component 191, as a ground station does; the
-tether tug is a simulator-only DEBUG_VECT "EXT_F" (N, NED).
+tether tug is a simulator-only DEBUG_VECT "EXT_F" (N, NED); a commanded depth is
+SET_POSITION_TARGET_GLOBAL_INT to component 191. Depths and headings are the simulator's true
+state (LOCAL_POSITION_NED, ATTITUDE as forwarded to the ground station). The scenarios share
+one stack per mode family to keep the real-time suite short.
 """
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
 
 from allocator import Vehicle
 from demo.stack import LoopbackStack
-from tests.e2e.e2e_helpers import DAEMON_COMPONENT, arm, fly
+from tests.e2e.e2e_helpers import DAEMON_COMPONENT, Flight, Tracker, arm, fly
 from tests.support.procs import MavPeer
 
 SET_MODE = 176  # MAV_CMD_DO_SET_MODE
 DEPTH_HOLD, MANUAL = 2, 19
 NEUTRAL = (0, 0, 500, 0)
+Z_ONLY = 0b0000_1101_1111_1011  # POSITION_TARGET_TYPEMASK: every field ignored but z
 
 
 def _set_mode(gcs: MavPeer, mode: int) -> tuple[int, list[str]]:
@@ -112,11 +119,69 @@ def test_depth_hold_end_to_end(start_stack, gcs_for, sim_peer_for, vehicle: Vehi
     assert target2 - start > 0.4
     assert over <= 0.10 and settle_s <= 5.0 and steady <= 0.02
 
+    # A commanded 0.5 m step (SET_POSITION_TARGET_GLOBAL_INT, as ArduSub takes in ALT_HOLD),
+    # measured on the simulator's true depth.
+    start = _depths(fly(gcs, n, NEUTRAL, 0.5))[-1]
+    goal = float(target2) + 0.5
+    _depth_target(gcs, goal)
+    cmd = fly(gcs, n, NEUTRAL, 6.0)
+    d3 = _depths(cmd)
+    t3 = np.array([s.t_s for s in cmd.states]) - cmd.states[0].t_s
+    steady = float(np.abs(d3[t3 >= 5.0] - goal).mean())
+    over = float(max(0.0, (d3 - goal).max()))
+    outside = t3[np.abs(d3 - goal) > 0.02]
+    settle_s = float(outside.max()) if outside.size else 0.0
+    print(f"commanded step {goal - start:.2f} m: overshoot {over * 100:.1f} cm, settled within "
+          f"2 cm after {settle_s:.2f} s, steady error {steady * 100:.1f} cm")
+    assert abs(d3[0] - goal) > 0.4  # it started 0.5 m away: the command moved it
+    assert over <= 0.10 and settle_s <= 5.0 and steady <= 0.02
+    assert stack.status()["assist"]["position_targets"]["accepted"] == 1
+
     result, _ = _set_mode(gcs, MANUAL)
     assert result == 0
 
 
-def test_stabilize_keeps_level_in_full_sway(start_stack, gcs_for, vehicle: Vehicle) -> None:
+def _depth_target(gcs: MavPeer, depth_m: float) -> None:
+    """SET_POSITION_TARGET_GLOBAL_INT to component 191: alt above home (the surface), z only."""
+    gcs.send(gcs.mav.set_position_target_global_int_encode(
+        0, 1, DAEMON_COMPONENT, 6, Z_ONLY, 0, 0, -depth_m, 0, 0, 0, 0, 0, 0, 0, 0))
+
+
+def _headings(flight: Flight) -> np.ndarray:
+    return np.unwrap(np.array([s.eta[5] for s in flight.states]))
+
+
+def _yaw_and_release(gcs: MavPeer, n: int, turn_rad: float, after_s: float,
+                     stick: int = 1000) -> tuple[float, float]:
+    """Yaw stick until the heading has turned ``turn_rad``, then centred for ``after_s``:
+    (the rate at release, rad/s; the largest excursion past the heading at release, rad)."""
+    flight, tracker = Flight(), Tracker(n)
+    psi0: float | None = None
+    released: float | None = None
+    rate = 0.0
+    deadline = time.monotonic() + 30.0
+    next_send = 0.0
+    while time.monotonic() < deadline:
+        now = time.monotonic()
+        if now >= next_send:
+            gcs.send(gcs.mav.manual_control_encode(1, 0, 0, 500, 0 if released else stick, 0))
+            next_send = now + 0.05
+        for msg in gcs._read(max(0.001, next_send - time.monotonic())):
+            tracker.feed(msg, flight)
+        if not flight.states:
+            continue
+        psi = _headings(flight)
+        psi0 = psi[0] if psi0 is None else psi0
+        if released is None and psi[-1] - psi0 >= turn_rad:
+            released, rate = float(psi[-1]), float(flight.states[-1].nu[5])
+            flight.states.clear()
+            next_send = 0.0  # centre the stick now
+        elif released is not None and flight.states[-1].t_s - flight.states[0].t_s >= after_s:
+            return rate, float(np.abs(psi - released).max())
+    raise AssertionError("the yaw manoeuvre did not complete in 30 s")
+
+
+def test_stabilize_keeps_level_and_heading(start_stack, gcs_for, vehicle: Vehicle) -> None:
     stack: LoopbackStack = start_stack(sim_telemetry_rate_hz=50.0)
     gcs = gcs_for(stack)
     stack.wait_preflight()
@@ -137,3 +202,35 @@ def test_stabilize_keeps_level_in_full_sway(start_stack, gcs_for, vehicle: Vehic
           f"{np.degrees(roll):.2f} deg in STABILIZE")
     assert np.degrees(roll_manual) > 5.0
     assert np.degrees(roll) <= 2.0
+
+    # Heading held with the yaw stick centred: 60 s of full surge and sway.
+    psi0 = _headings(fly(gcs, n, NEUTRAL, 3.0))[-1]
+    drift = np.degrees(np.abs(_headings(fly(gcs, n, (1000, 1000, 500, 0), 60.0,
+                                            wall_timeout_s=90.0)) - psi0).max())
+    # Full yaw stick to 90 degrees (45 deg/s), released: it stops where it was let go.
+    fly(gcs, n, NEUTRAL, 3.0)
+    rate, past = _yaw_and_release(gcs, n, math.radians(90.0), 5.0)
+    # A depth target outside DEPTH HOLD is refused and moves nothing.
+    depth0 = _depths(fly(gcs, n, NEUTRAL, 0.5))[-1]
+    _depth_target(gcs, depth0 + 0.5)
+    kept = np.abs(_depths(fly(gcs, n, NEUTRAL, 2.0)) - depth0).max()  # DEPTH HOLD: 0.4 m
+    assert stack.status()["assist"]["position_targets"]["wrong_mode"] == 1
+
+    # MANUAL: the same surge and sway turn it (the hull's Munk moment in diagonal motion); a
+    # yaw stick giving about the same rate, released, lets it coast on.
+    result, _ = _set_mode(gcs, MANUAL)
+    assert result == 0
+    psi_m = _headings(fly(gcs, n, NEUTRAL, 3.0))[-1]
+    drift_m = np.degrees(np.abs(_headings(fly(gcs, n, (1000, 1000, 500, 0), 5.0)) - psi_m).max())
+    fly(gcs, n, NEUTRAL, 3.0)
+    rate_m, past_m = _yaw_and_release(gcs, n, math.radians(90.0), 5.0, stick=120)
+    print(f"heading drift, full surge + sway: {drift:.2f} deg in 60 s in STABILIZE, "
+          f"{drift_m:.1f} deg in 5 s in MANUAL; yaw release at {np.degrees(rate):.0f} deg/s: "
+          f"{np.degrees(past):.1f} deg past (MANUAL at {np.degrees(rate_m):.0f} deg/s: "
+          f"{np.degrees(past_m):.1f} deg); depth with a refused target within "
+          f"{kept * 100:.1f} cm")
+    assert drift <= 1.0
+    assert np.degrees(past) <= 5.0
+    assert kept <= 0.1
+    assert drift_m > 1.0
+    assert past_m > 2.0 * past
