@@ -125,6 +125,16 @@ def test_a_commanded_depth_is_taken_in_depth_hold_only(
         assert status["assist"]["position_targets"] == {
             "accepted": 1, "not_ours": 1, "z_ignored": 1, "bad_frame": 1, "bad_value": 2,
             "wrong_mode": 1, "no_depth": 0, "disengaged": 1}
+
+        # A flood of garbage targets: counted, said at most once per 2 s, the mode kept.
+        gcs.drain()
+        for _ in range(200):
+            _depth_target(gcs, float("inf"), sticks=False)
+        texts = [m for m in gcs.collect(1.0, "STATUSTEXT") if "target refused" in m.text]
+        status = daemon.wait_status(
+            lambda s: s["assist"]["position_targets"]["bad_value"] == 202)
+        assert len(texts) <= 1
+        assert status["assist"]["mode"] == "DEPTH HOLD"
     finally:
         sensors.stop.set()
         sensors.join()
