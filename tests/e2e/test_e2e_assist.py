@@ -156,28 +156,27 @@ def _yaw_and_release(gcs: MavPeer, n: int, turn_rad: float, after_s: float,
     """Yaw stick until the heading has turned ``turn_rad``, then centred for ``after_s``:
     (the rate at release, rad/s; the largest excursion past the heading at release, rad)."""
     flight, tracker = Flight(), Tracker(n)
-    psi0: float | None = None
-    released: float | None = None
+    release: int | None = None  # index of the last state before the stick was centred
     rate = 0.0
     deadline = time.monotonic() + 30.0
     next_send = 0.0
     while time.monotonic() < deadline:
         now = time.monotonic()
         if now >= next_send:
-            gcs.send(gcs.mav.manual_control_encode(1, 0, 0, 500, 0 if released else stick, 0))
+            yaw = 0 if release is not None else stick
+            gcs.send(gcs.mav.manual_control_encode(1, 0, 0, 500, yaw, 0))
             next_send = now + 0.05
         for msg in gcs._read(max(0.001, next_send - time.monotonic())):
             tracker.feed(msg, flight)
         if not flight.states:
             continue
-        psi = _headings(flight)
-        psi0 = psi[0] if psi0 is None else psi0
-        if released is None and psi[-1] - psi0 >= turn_rad:
-            released, rate = float(psi[-1]), float(flight.states[-1].nu[5])
-            flight.states.clear()
+        psi = _headings(flight)  # unwrapped over the whole manoeuvre
+        if release is None and psi[-1] - psi[0] >= turn_rad:
+            release, rate = len(psi) - 1, float(flight.states[-1].nu[5])
             next_send = 0.0  # centre the stick now
-        elif released is not None and flight.states[-1].t_s - flight.states[0].t_s >= after_s:
-            return rate, float(np.abs(psi - released).max())
+        elif (release is not None
+              and flight.states[-1].t_s - flight.states[release].t_s >= after_s):
+            return rate, float(np.abs(psi[release:] - psi[release]).max())
     raise AssertionError("the yaw manoeuvre did not complete in 30 s")
 
 
@@ -213,7 +212,8 @@ def test_stabilize_keeps_level_and_heading(start_stack, gcs_for, vehicle: Vehicl
     # A depth target outside DEPTH HOLD is refused and moves nothing.
     depth0 = _depths(fly(gcs, n, NEUTRAL, 0.5))[-1]
     _depth_target(gcs, depth0 + 0.5)
-    kept = np.abs(_depths(fly(gcs, n, NEUTRAL, 2.0)) - depth0).max()  # DEPTH HOLD: 0.4 m
+    # (taken, it would have the vehicle 0.4 m deeper within these 2 s)
+    kept = np.abs(_depths(fly(gcs, n, NEUTRAL, 2.0)) - depth0).max()
     assert stack.status()["assist"]["position_targets"]["wrong_mode"] == 1
 
     # MANUAL: the same surge and sway turn it (the hull's Munk moment in diagonal motion); a
