@@ -104,8 +104,9 @@ class Vehicle:
         return subsystem_matrix(self.B, sub.dofs, sub.thrusters)
 
     def with_thruster(self, index: int, *, f_min_n: float | None = None,
-                      f_max_n: float | None = None) -> Vehicle:
-        """A validated copy with new thrust limits for thruster ``index`` (0-based)."""
+                      f_max_n: float | None = None, reversed_: bool | None = None) -> Vehicle:
+        """A validated copy with new thrust limits or direction for thruster ``index``
+        (0-based)."""
         if not 0 <= index < self.n_thrusters:
             raise VehicleConfigError(self.source, "thrusters", "no thruster with this index", index)
         old = self.thrusters[index]
@@ -113,6 +114,7 @@ class Vehicle:
             old,
             f_min_n=old.f_min_n if f_min_n is None else float(f_min_n),
             f_max_n=old.f_max_n if f_max_n is None else float(f_max_n),
+            reversed=old.reversed if reversed_ is None else bool(reversed_),
         )
         thrusters = (*self.thrusters[:index], new, *self.thrusters[index + 1:])
         vehicle = dataclasses.replace(self, thrusters=thrusters)

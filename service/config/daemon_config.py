@@ -10,7 +10,8 @@ the file (vehicle, parameter file, key file, status file) are relative to the fi
 The `mqtt:` section is delegated to `service.mqtt.config.parse_mqtt_config`.
 The vehicle file itself is loaded by the daemon with `allocator.load_vehicle`.
 A key that seeds a tunable parameter (pilot.deadzone, pilot.expo, failsafe.timeout_s,
-output.rate_hz) is bounded by that parameter's range, `service.params.table.PARAM_RANGES`.
+failsafe.hold_s, output.rate_hz) is bounded by that parameter's range,
+`service.params.table.PARAM_RANGES`.
 """
 
 from __future__ import annotations
@@ -62,12 +63,14 @@ from service.config.values import (
     system_or_auto,
 )
 from service.errors import ConfigError
+from service.params.failsafe_params import FailsafeAction
 
 __all__ = [
     "AllocationConfig",
     "ArmingConfig",
     "AutopilotConfig",
     "DaemonFile",
+    "FailsafeAction",
     "FailsafeConfig",
     "Fallback",
     "FullStick",
@@ -179,7 +182,14 @@ class AutopilotConfig:
 class FailsafeConfig:
     """Pilot-input failsafe."""
 
-    timeout_s: Number = seeded("FS_TIMEOUT", 1.0, "no valid pilot input this long -> neutral, s")
+    timeout_s: Number = seeded("FS_TIMEOUT", 1.0, (
+        "no valid pilot input this long -> the failsafe action, s (ArduSub's FS_PILOT_TIMEOUT "
+        "range)"))
+    action: FailsafeAction = Field(default=FailsafeAction.NEUTRAL, description=(
+        "what the failsafe does: neutral; depth_hold: the assists hold depth with the sticks "
+        "centred when a depth source is valid, neutral otherwise (seeds FS_ACTION)"))
+    hold_s: Number = seeded("FS_HOLD_S", 30.0, (
+        "depth_hold: neutral after holding this long without pilot input, s"))
 
 
 @pydantic.dataclasses.dataclass(frozen=True, config=SECTION)

@@ -107,6 +107,26 @@ class DaemonAssists:
             self._sync_param()
         return change, text
 
+    def hold_depth_for_failsafe(self, now_s: float) -> bool:
+        """The pilot's input was lost: hold depth, sticks centred (`service.daemon.failsafe`);
+        whether DEPTH HOLD is in force (False: no valid depth or attitude, neutral it is).
+
+        From another mode the loops start from the sensors alone: one relaxed cycle on a zero
+        pilot wrench first, so that nothing of the input that timed out (the last sticks, the
+        wrench they asked for) seeds the depth loop. Already in DEPTH HOLD, its loops go on.
+        """
+        self.sticks = PilotSticks.from_manual_control(0, 0, 500, 0)
+        if self.mode is AssistMode.DEPTH_HOLD:
+            return True
+        snap = self.estimate.snapshot(now_s)
+        if snap.depth_m is None or snap.attitude is None:
+            return False
+        relaxed = self.controller.update(now_s, self.sticks, _ZERO6, snap, engaged=False)
+        for text in relaxed.events:
+            self.notify(_INFO, text)
+        change, _ = self.request(AssistMode.DEPTH_HOLD, now_s)
+        return change is not ModeChange.REFUSED
+
     def on_set_mode(self, msg: Any) -> int:
         """MAV_CMD_DO_SET_MODE addressed to us: param2 is the custom mode."""
         custom = msg.param2

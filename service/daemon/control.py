@@ -2,10 +2,12 @@
 
 `ThrustControl` holds the one command in force (an `Allocation`) and every rule that changes
 it. Its hot path, `on_manual_control`, is synchronous and lean (no awaits, no logging):
-source/target/age check → `PilotMapper.wrench` → `Allocator.allocate` → `OutputSender.send`.
+source/target/age check → `PilotMapper.wrench` → `SlewLimiter.shape` → `Allocator.allocate` →
+`OutputSender.send`.
 One pilot drives at a time: the first allowed ground station heard keeps control until its
 input times out; frames of another are counted, and `notices` tells the daemon what to say.
-Neutral (zero thrust, 1500 µs) whenever disarmed, in failsafe, or when allocation fails.
+Neutral (zero thrust, 1500 µs) whenever disarmed, in failsafe (unless its action holds depth,
+`service.daemon.failsafe`: the assists' command on a zero pilot wrench), or when allocation fails.
 When each frame goes is `service.daemon.pacing`'s rule: new input at once within the `OUT_MAX_HZ`
 budget (over it: at the next slot, as the newest command), the refresh on deadlines, neutral
 always at once.
@@ -27,11 +29,14 @@ from service.assist import PilotSticks
 from service.config.daemon_config import OutputMode, ServiceConfig
 from service.daemon.arming import Arming
 from service.daemon.assists import DaemonAssists
+from service.daemon.failsafe import FailsafeHold
 from service.daemon.output import MAX_OUTPUT_CHANNEL, OutputSender
 from service.daemon.pacing import OutputPacer
 from service.daemon.status import DaemonCounters
 from service.errors import ConfigError
+from service.params.failsafe_params import FS_ACTION, FailsafeAction
 from service.params.registry import ParameterRegistry
+from service.params.slew_params import apply_slew
 from service.params.table import (
     AllocatorSpec,
     Effect,
@@ -39,9 +44,11 @@ from service.params.table import (
     apply_pilot,
     build_allocator,
     effect_of,
+    mirrored_bounds,
     spec_values,
 )
 from service.pilot.mapping import PilotMapper
+from service.pilot.shaping import SlewLimiter
 
 __all__ = ["FailsafeEvent", "ThrustControl", "default_channels"]
 
@@ -112,6 +119,8 @@ class ThrustControl:
         values = registry.snapshot()
         self.pilot = PilotMapper(config.pilot)
         apply_pilot(self.pilot, values)
+        self.shaper = SlewLimiter(config.pilot.full_stick)
+        apply_slew(self.shaper, values)
         self.spec: AllocatorSpec = allocator_spec(values, vehicle.n_thrusters)
         self.allocator = build_allocator(vehicle, self.spec)
         self.neutral: Allocation = self.allocator.neutral()
@@ -119,6 +128,9 @@ class ThrustControl:
         self.arming = Arming(config.arming.start_armed)
         self.failsafe = True  # no pilot input yet: neutral, not announced
         self.timeout_s = values["FS_TIMEOUT"]
+        self.fs = FailsafeHold(FailsafeAction.of_code(values[FS_ACTION]), values["FS_HOLD_S"])
+        self.stopped = False  # the daemon is stopping: neutral from now on, whatever comes
+        self._restoring = False  # putting parameters back after a refused rebuild
         self.pacer = OutputPacer(values["OUT_RATE_HZ"], values["OUT_MAX_HZ"], time.monotonic())
         self.autopilot: MavlinkEndpoint | None = None  # set once the link is open
         self.system_id = config.identity.system_id
@@ -180,6 +192,7 @@ class ThrustControl:
         if self.failsafe:
             self.failsafe = False
             self._resumed = True
+            self.fs.cancel()
         self.drive()
         return True
 
@@ -212,16 +225,30 @@ class ThrustControl:
             self._deferred = self._loop.call_at(send_at_s, self._send_deferred)
 
     def _allocate(self) -> Allocation:
+        now_s = time.monotonic()
+        armed = self.arming.armed and not self.stopped
+        if self.failsafe:
+            # the input timed out: no pilot demand at all (holding depth, the assists' command)
+            self.shaper.reset()
+            pilot, engaged = [0.0] * 6, armed and self.fs.holding(now_s, self.assists.mode)
+        elif armed:
+            pilot, engaged = self.shaper.shape(self._tau_d, now_s), True
+        else:
+            self.shaper.reset()  # neutral is never slewed; arming ramps from zero
+            pilot, engaged = self._tau_d, False
         # the assists run every cycle, engaged or not (they relax while disengaged)
         try:
-            return self.assists.allocate(self.allocator, self._tau_d,
-                                         self.arming.armed and not self.failsafe, self.neutral)
+            return self.assists.allocate(self.allocator, pilot, engaged, self.neutral)
         except AllocatorError:
             self.counters.allocation_errors += 1
             return self.neutral
 
-    def neutral_now(self) -> None:
-        """Command and send neutral at once (whatever the budget)."""
+    def neutral_now(self, *, final: bool = False) -> None:
+        """Command and send neutral at once (whatever the budget); ``final``: the daemon is
+        stopping, no later cycle may command thrust again (a refresh before the tasks end)."""
+        self.stopped = self.stopped or final
+        self.fs.cancel()
+        self.shaper.reset()
         self.command = self.neutral
         self._send_now(time.monotonic())
 
@@ -245,31 +272,6 @@ class ThrustControl:
         """The input in force is older than the timeout: it must move no thruster."""
         return not self.failsafe and now_s - self._last_input_s > self.timeout_s
 
-    def status(self) -> dict[str, Any]:
-        """The status file's ``allocator`` (modes in force) and ``command`` (now sent) fields."""
-        cmd, spec = self.command, self.spec
-        return {
-            "allocator": {
-                "feasibility": spec.feasibility.value,
-                "distribution": spec.distribution.value,
-                "supply_voltage_v": spec.supply_voltage_v,
-                "enabled": list(spec.enabled),
-                "compensate_coupling": spec.compensate_coupling,
-                "direction_policy": spec.direction_policy.value,
-            },
-            "command": {
-                "thrust_n": [float(v) for v in cmd.thrust_n],
-                "pwm_us": [int(v) for v in cmd.pwm_us],
-                "command_norm": [float(v) for v in cmd.command_norm],
-                "scale": float(cmd.scale),
-                "subsystem_scales": {
-                    sub.name: float(v)
-                    for sub, v in zip(self.vehicle.subsystems, cmd.subsystem_scales, strict=True)
-                },
-                "feasible": bool(cmd.feasible),
-            },
-        }
-
     # ------------------------------------------------------------------ periodic
 
     def start_clock(self) -> None:
@@ -290,8 +292,14 @@ class ThrustControl:
             self.failsafe = True
             self.counters.failsafe_events += 1
             self.command = self.neutral
+            if self.fs.on_lost(now_s, self.arming.armed and not self.stopped, self.assists):
+                self.command = self._allocate()  # the assists' hold, on a zero pilot wrench
             self._send_now(now_s)
             return FailsafeEvent.LOST
+        if self.failsafe and (ended := self.fs.ended(now_s, self.assists.mode)) is not None:
+            self.notices.append((_WARNING, ended))
+            self.command = self.neutral
+            self._send_now(now_s)
         event = FailsafeEvent.NONE
         if self._resumed:
             self._resumed = False
@@ -322,13 +330,21 @@ class ThrustControl:
         if effect is Effect.PILOT:
             apply_pilot(self.pilot, self.registry.snapshot())
         elif effect is Effect.FAILSAFE:
-            self.timeout_s = value
+            values = self.registry.snapshot()
+            self.timeout_s = values["FS_TIMEOUT"]
+            self.fs.action = FailsafeAction.of_code(values[FS_ACTION])
+            self.fs.hold_s = values["FS_HOLD_S"]
+        elif effect is Effect.SHAPING:
+            apply_slew(self.shaper, self.registry.snapshot())
         elif effect is Effect.ASSIST:
             self.assists.on_param(name, value)
         elif effect is Effect.OUTPUT_RATE:
             values = self.registry.snapshot()
             self.pacer.set_rates(values["OUT_RATE_HZ"], values["OUT_MAX_HZ"])
         else:
+            if name.startswith("MOT") and name.endswith("_DIR") and not self._restoring:
+                # the thruster's own forward and reverse limits now push the other way along d_b
+                self.registry.set_many(mirrored_bounds(self.registry.snapshot(), name))
             self._rebuild.set()
 
     async def rebuild_loop(self, say_error: Callable[[str], None]) -> None:
@@ -350,7 +366,12 @@ class ThrustControl:
                 _log.error("allocator rebuild failed, previous settings kept: %s", exc)
                 say_error(f"Allocation change refused: {exc}")
                 old = spec_values(self.spec)
-                self.registry.set_many({k: v for k, v in old.items() if self.registry.get(k) != v})
+                self._restoring = True
+                try:
+                    self.registry.set_many(
+                        {k: v for k, v in old.items() if self.registry.get(k) != v})
+                finally:
+                    self._restoring = False
                 continue
             # plain attribute swaps between two hot-path calls (same thread): atomic for them
             self.allocator, self.neutral, self.spec = new, new.neutral(), spec

@@ -189,8 +189,8 @@ class Daemon:
             now = time.monotonic()
             event = control.tick(now)
             if event == FailsafeEvent.LOST:
-                _log.warning("pilot input lost for %.2f s: neutral thrust", control.timeout_s)
-                self._say("Pilot input lost: thrusters neutral", mavlink2.MAV_SEVERITY_CRITICAL)
+                _log.warning("pilot input lost for %.2f s: %s", control.timeout_s, control.fs.doing)
+                self._say(f"Pilot input lost: {control.fs.doing}", mavlink2.MAV_SEVERITY_CRITICAL)
             elif event == FailsafeEvent.RESUMED:
                 _log.info("pilot input resumed")
             if control.notices:
@@ -279,7 +279,7 @@ class Daemon:
         """Stop taking input, command neutral, tell systemd and the pilot (idempotent)."""
         self._accepting = False
         for _ in range(_NEUTRAL_REPEATS):
-            self.control.neutral_now()
+            self.control.neutral_now(final=True)
         if not self._stopping:
             self._stopping = True
             self.notifier.stopping()

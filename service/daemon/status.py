@@ -17,7 +17,9 @@ DO_SET_SERVO, MANUAL_CONTROL passed on;
 `LinkCounters` (datagrams, received, bad_frames, rejected_sender, rejected_signature, sent,
 send_errors, forwarded, handler_errors, evicted_peers, expired_peers); ``daemon``: `DaemonCounters`;
 ``pilot``, ``output``, ``params``: the counters of those parts; ``allocator``: the modes in
-force; ``command``: the command now sent (thrust_n, pwm_us, command_norm, scale, feasible);
+force (thrusters enabled and reversed); ``command``: the command now sent (thrust_n, pwm_us,
+command_norm, scale, feasible); ``failsafe_action``: FS_ACTION's action, whether it holds depth
+now, FS_HOLD_S;
 ``assist``: the pilot assist mode, depth, depth and heading targets, stream requests sent.
 """
 
@@ -38,6 +40,7 @@ from service import version
 from service.atomic_file import write_json_atomic
 
 if TYPE_CHECKING:
+    from service.daemon.control import ThrustControl
     from service.daemon.daemon import Daemon
 
 _log = logging.getLogger("service.daemon.daemon")  # the daemon's log, as before
@@ -112,7 +115,37 @@ def daemon_status(daemon: Daemon) -> dict[str, Any]:
         "params": daemon.params.counters.as_dict(),
         "mqtt": None if daemon._mqtt is None else daemon._mqtt.counters,
         "assist": control.assists.status(),
-        **control.status(),
+        **control_status(control),
+    }
+
+
+def control_status(control: ThrustControl) -> dict[str, Any]:
+    """The ``allocator`` (modes in force), ``command`` (now sent) and ``failsafe_action`` (what
+    the failsafe does, whether it holds depth now) fields."""
+    cmd, spec = control.command, control.spec
+    return {
+        "allocator": {
+            "feasibility": spec.feasibility.value,
+            "distribution": spec.distribution.value,
+            "supply_voltage_v": spec.supply_voltage_v,
+            "enabled": list(spec.enabled),
+            "reversed": list(spec.reversed),
+            "compensate_coupling": spec.compensate_coupling,
+            "direction_policy": spec.direction_policy.value,
+        },
+        "command": {
+            "thrust_n": [float(v) for v in cmd.thrust_n],
+            "pwm_us": [int(v) for v in cmd.pwm_us],
+            "command_norm": [float(v) for v in cmd.command_norm],
+            "scale": float(cmd.scale),
+            "subsystem_scales": {
+                sub.name: float(v)
+                for sub, v in zip(control.vehicle.subsystems, cmd.subsystem_scales, strict=True)
+            },
+            "feasible": bool(cmd.feasible),
+        },
+        "failsafe_action": {"action": control.fs.action.value, "holding": control.fs.active,
+                            "hold_s": control.fs.hold_s},
     }
 
 

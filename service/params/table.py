@@ -12,7 +12,10 @@ ALLOC_DIR         how subsystems share saturation            0 = per_subsystem, 
 SCALE_X..SCALE_N  per-DOF fraction of the full-stick wrench  0..1 (X Y Z K M N)
 PILOT_DZ          stick deadzone                             0..0.5 of full stick
 PILOT_EXPO        stick expo                                 0 (linear)..1 (cubic)
-FS_TIMEOUT        pilot-input failsafe timeout               0.1..10 s
+FS_TIMEOUT        pilot-input failsafe timeout               0.1..3 s (ArduSub's FS_PILOT_TIMEOUT)
+FS_ACTION         what the failsafe does                     0 = neutral, 1 = hold depth
+FS_HOLD_S         hold depth: neutral after this long        1..600 s
+SLEW_X..SLEW_N    per-DOF slew limit of the demand           0 (off)..50 full stick per second
 SUPPLY_V          supply voltage for the thruster curve      the thrust table's range, V
                                                              (10..20 V for the T200 table)
 OUT_RATE_HZ       output refresh rate (the floor)            1..200 Hz
@@ -20,6 +23,7 @@ OUT_MAX_HZ        most frames/s that new input may add up to 1..400 Hz (default 
 THRn_FMAX         thruster n upper thrust bound              1..100 N (n = 1..thrusters)
 THRn_FMIN         thruster n lower (reverse) thrust bound    -100..-1 N
 THRn_ENABLE       thruster n in the allocation               0 = removed (fault), 1 = used
+MOTn_DIR          thruster n direction (ArduSub MOT_n_DIR)   1 = normal, -1 = reversed
 ================  =========================================  =================================
 
 Parameters seeded from the configuration take their ranges from here: `PARAM_RANGES` bounds
@@ -45,7 +49,9 @@ from typing import TYPE_CHECKING
 from allocator import Allocator, DirectionPolicy, Distribution, Feasibility, Vehicle
 from service.errors import ConfigError
 from service.params.assist_params import assist_param_specs, is_assist_param
+from service.params.failsafe_params import FS_ACTION, failsafe_action_spec
 from service.params.registry import ParamSpec, Validator
+from service.params.slew_params import SLEW_NAMES, slew_param_specs
 
 if TYPE_CHECKING:
     # type-only: service.config.daemon_config imports PARAM_RANGES from this module at load time
@@ -67,6 +73,8 @@ __all__ = [
     "build_specs",
     "effect_of",
     "make_validator",
+    "mirrored_bounds",
+    "motor_dir_name",
     "spec_values",
 ]
 
@@ -87,13 +95,16 @@ SCALE_NAMES = ("SCALE_X", "SCALE_Y", "SCALE_Z", "SCALE_K", "SCALE_M", "SCALE_N")
 PARAM_RANGES: Mapping[str, tuple[float, float]] = MappingProxyType({
     "PILOT_DZ": (0.0, 0.5),  # seeded by pilot.deadzone
     "PILOT_EXPO": (0.0, 1.0),  # pilot.expo
-    "FS_TIMEOUT": (0.1, 10.0),  # failsafe.timeout_s
+    # ArduSub's FS_PILOT_TIMEOUT range (ArduSub/Parameters.cpp: 0.1 .. 3 s)
+    "FS_TIMEOUT": (0.1, 3.0),  # failsafe.timeout_s
+    "FS_HOLD_S": (1.0, 600.0),  # failsafe.hold_s
     "OUT_RATE_HZ": (1.0, 200.0),  # output.rate_hz
 })
 """[min, max] of each parameter with a fixed range that a daemon-config key seeds."""
 _THRUST_MIN_N = 1.0  # a bound closer to zero than 1 N leaves a thruster nothing to give
 _THRUST_LIMIT_N = 100.0  # above a T200's 65.9 N at 20 V (bluerov2-t200.md §1.3), room for others
 _ON_OFF = {0: "off", 1: "on"}
+_DIRECTIONS = {1: "normal", -1: "reversed"}
 # A 50 Hz pilot sets the pace alone (service.daemon.pacing); 75 leaves room for its jitter and for a
 # refresh now and then, and holds a 1,000 Hz input stream to what a serial link carries.
 OUT_MAX_HZ_DEFAULT = 75.0
@@ -103,7 +114,8 @@ class Effect(enum.Enum):
     """What a parameter change touches."""
 
     PILOT = "pilot"  # stick mapping: applied to the PilotMapper at once
-    FAILSAFE = "failsafe"  # failsafe timeout: read by the output loop
+    FAILSAFE = "failsafe"  # failsafe timeout and action: read by the output loop
+    SHAPING = "shaping"  # slew limits: applied to the SlewLimiter at once
     OUTPUT_RATE = "output_rate"  # output refresh period
     ALLOCATOR = "allocator"  # needs a new Allocator
     ASSIST = "assist"  # pilot assist mode and gains: applied to the assists at once
@@ -151,6 +163,7 @@ def build_specs(config: ServiceConfig, vehicle: Vehicle) -> list[ParamSpec]:
     ]
     for name, dof in zip(SCALE_NAMES, "XYZKMN", strict=True):
         specs.append(ParamSpec(name, 1.0, 0.0, 1.0, f"Fraction of the full-stick {dof} demand"))
+    specs += slew_param_specs()
     # the table's range is what the allocator can interpolate; the vehicle file's voltage was
     # checked against it when the vehicle was loaded
     v_low, v_high = vehicle.curve_table.voltage_range_v
@@ -161,6 +174,9 @@ def build_specs(config: ServiceConfig, vehicle: Vehicle) -> list[ParamSpec]:
                 "Stick expo: 0 linear, 1 cubic"),
         _seeded("FS_TIMEOUT", config, "failsafe.timeout_s", config.failsafe.timeout_s,
                 "Pilot-input failsafe timeout, s"),
+        failsafe_action_spec(config.failsafe.action),
+        _seeded("FS_HOLD_S", config, "failsafe.hold_s", config.failsafe.hold_s,
+                "Failsafe depth hold: neutral after holding this long, s"),
         ParamSpec(
             "SUPPLY_V",
             vehicle.supply_voltage_v,
@@ -188,18 +204,20 @@ def build_specs(config: ServiceConfig, vehicle: Vehicle) -> list[ParamSpec]:
         if f_min > -_THRUST_MIN_N:
             raise ConfigError(vehicle.source, f"{key}.f_min_n", f_min,
                               f"must be <= -{_THRUST_MIN_N:g} N (the range of THR{i}_FMIN)")
+        # one magnitude limit for both bounds: reversing a thruster (MOTn_DIR) mirrors them
+        limit_n = max(_THRUST_LIMIT_N, f_max, -f_min)
         specs += [
             ParamSpec(
                 f"THR{i}_FMAX",
                 f_max,
                 _THRUST_MIN_N,
-                max(_THRUST_LIMIT_N, f_max),
+                limit_n,
                 f"Thruster {i} ({thruster.name}) upper thrust bound, N",
             ),
             ParamSpec(
                 f"THR{i}_FMIN",
                 f_min,
-                min(-_THRUST_LIMIT_N, f_min),
+                -limit_n,
                 -_THRUST_MIN_N,
                 f"Thruster {i} ({thruster.name}) lower (reverse) thrust bound, N",
             ),
@@ -210,6 +228,14 @@ def build_specs(config: ServiceConfig, vehicle: Vehicle) -> list[ParamSpec]:
                 1,
                 f"Thruster {i} ({thruster.name}) used by the allocation (0 removes it)",
                 choices=_ON_OFF,
+            ),
+            ParamSpec(
+                motor_dir_name(i),
+                -1 if thruster.reversed else 1,
+                -1,
+                1,
+                f"Thruster {i} ({thruster.name}) direction: 1 normal, -1 reversed (PWM mirrored)",
+                choices=_DIRECTIONS,
             ),
         ]
     return specs + assist_param_specs()
@@ -229,8 +255,10 @@ def effect_of(name: str) -> Effect:
     """Which part of the daemon a change of `name` touches."""
     if name in SCALE_NAMES or name in ("PILOT_DZ", "PILOT_EXPO"):
         return Effect.PILOT
-    if name == "FS_TIMEOUT":
+    if name in ("FS_TIMEOUT", FS_ACTION, "FS_HOLD_S"):
         return Effect.FAILSAFE
+    if name in SLEW_NAMES:
+        return Effect.SHAPING
     if is_assist_param(name):
         return Effect.ASSIST
     if name in ("OUT_RATE_HZ", "OUT_MAX_HZ"):
@@ -258,6 +286,21 @@ class AllocatorSpec:
     enabled: tuple[bool, ...]
     f_min_n: tuple[float, ...]
     f_max_n: tuple[float, ...]
+    reversed: tuple[bool, ...]  # MOTn_DIR = -1
+
+
+def motor_dir_name(index: int) -> str:
+    """The direction parameter of thruster ``index`` (1-based): ``MOT1_DIR``."""
+    return f"MOT{index}_DIR"
+
+
+def mirrored_bounds(values: Mapping[str, float], dir_name: str) -> dict[str, float]:
+    """The bounds of the thruster of direction parameter ``dir_name`` (``MOT3_DIR``) mirrored:
+    reversing a thruster turns its forward side (+51.4 N for a T200 at 16 V) against ``d_b``
+    and its reverse side (-39.9 N) along it, so THRn_FMAX becomes -THRn_FMIN and back."""
+    index = dir_name[3:-4]
+    f_max, f_min = values[f"THR{index}_FMAX"], values[f"THR{index}_FMIN"]
+    return {f"THR{index}_FMAX": -f_min, f"THR{index}_FMIN": -f_max}
 
 
 def allocator_spec(values: Mapping[str, float], n_thrusters: int) -> AllocatorSpec:
@@ -272,6 +315,7 @@ def allocator_spec(values: Mapping[str, float], n_thrusters: int) -> AllocatorSp
         enabled=tuple(values[f"THR{i}_ENABLE"] >= 0.5 for i in idx),
         f_min_n=tuple(values[f"THR{i}_FMIN"] for i in idx),
         f_max_n=tuple(values[f"THR{i}_FMAX"] for i in idx),
+        reversed=tuple(values[motor_dir_name(i)] < 0.0 for i in idx),
     )
 
 
@@ -284,21 +328,29 @@ def spec_values(spec: AllocatorSpec) -> dict[str, float]:
         "ALLOC_DIR": float(_code_of(DIRECTION_CODES, spec.direction_policy)),
         "SUPPLY_V": spec.supply_voltage_v,
     }
-    for i, (on, f_min, f_max) in enumerate(
-        zip(spec.enabled, spec.f_min_n, spec.f_max_n, strict=True), start=1
+    for i, (on, f_min, f_max, rev) in enumerate(
+        zip(spec.enabled, spec.f_min_n, spec.f_max_n, spec.reversed, strict=True), start=1
     ):
         values[f"THR{i}_ENABLE"] = 1.0 if on else 0.0
         values[f"THR{i}_FMIN"] = f_min
         values[f"THR{i}_FMAX"] = f_max
+        values[motor_dir_name(i)] = -1.0 if rev else 1.0
     return values
 
 
 def build_allocator(vehicle: Vehicle, spec: AllocatorSpec) -> Allocator:
-    """A new Allocator for `spec` (CPU work: call it in a worker thread, not on the hot path)."""
+    """A new Allocator for `spec` (CPU work: call it in a worker thread, not on the hot path).
+
+    A thruster's direction is the allocator's to know (`allocator.Thruster.reversed`): it
+    mirrors the PWM and gives the curve's weaker side to positive thrust along ``d_b``, so the
+    bounds and the asymmetric curve stay right; output stages only send what it computed.
+    """
     tuned = vehicle
     for i, thruster in enumerate(vehicle.thrusters):
-        if thruster.f_min_n != spec.f_min_n[i] or thruster.f_max_n != spec.f_max_n[i]:
-            tuned = tuned.with_thruster(i, f_min_n=spec.f_min_n[i], f_max_n=spec.f_max_n[i])
+        if (thruster.f_min_n != spec.f_min_n[i] or thruster.f_max_n != spec.f_max_n[i]
+                or thruster.reversed != spec.reversed[i]):
+            tuned = tuned.with_thruster(i, f_min_n=spec.f_min_n[i], f_max_n=spec.f_max_n[i],
+                                        reversed_=spec.reversed[i])
     return Allocator(
         tuned,
         feasibility=spec.feasibility,

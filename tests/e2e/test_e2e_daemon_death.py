@@ -40,7 +40,7 @@ def test_sigkill_leaves_the_passthrough_outputs_to_the_autopilot(
     raw["autopilot"] = {"rc_receiver": receiver}
     sim_config.write_text(yaml.safe_dump(raw))
     stack: LoopbackStack = start_stack(
-        output_mode=OutputMode.RC_OVERRIDE, output_rate_hz=50.0, failsafe_timeout_s=5.0,
+        output_mode=OutputMode.RC_OVERRIDE, output_rate_hz=50.0, failsafe_timeout_s=3.0,
         sim_config_path=sim_config, sim_params={"RC_OVERRIDE_TIME": OVERRIDE_TIME_S})
     gcs = gcs_for(stack)
     sim = sim_peer_for(stack)

@@ -158,7 +158,7 @@ CASES: dict[str, Callable[[Path], Case]] = {
     "failsafe timeout clamped": lambda t: _daemon_file(
         t,
         "failsafe:\n  timeout_s: 30\n",
-        "failsafe.timeout_s: must be in [0.1, 10] (the range of parameter FS_TIMEOUT), got 30",
+        "failsafe.timeout_s: must be in [0.1, 3] (the range of parameter FS_TIMEOUT), got 30",
     ),
 }
 

@@ -35,8 +35,9 @@ def registry(tmp_path: Path) -> ParameterRegistry:
 def test_names_fit_mavlink_and_defaults(registry: ParameterRegistry) -> None:
     names = registry.names()
     assert all(len(n) <= 16 for n in names)
-    # the allocator, scales, pilot/failsafe/output, per thruster; then the assists' mode and gains
-    assert len(names) == 4 + 6 + 6 + 3 * 6 + 1 + len(PARAM_IDS)
+    # the allocator, scales, slew limits, pilot/failsafe/output, per thruster; then the assists'
+    # mode and gains
+    assert len(names) == 4 + 6 + 6 + 8 + 4 * 6 + 1 + len(PARAM_IDS)
     assert "AS_MODE" in names and set(PARAM_IDS.values()) <= set(names)
     values = registry.snapshot()
     assert values["ALLOC_FEAS"] == 2 and values["ALLOC_DIST"] == 1
@@ -46,6 +47,17 @@ def test_names_fit_mavlink_and_defaults(registry: ParameterRegistry) -> None:
     assert values["THR1_FMIN"] == pytest.approx(-39.9)
     assert values["SUPPLY_V"] == 16.0 and values["OUT_RATE_HZ"] == 50.0
     assert values["OUT_MAX_HZ"] == 75.0
+    assert values["FS_ACTION"] == 0 and values["FS_HOLD_S"] == 30.0  # neutral
+    assert all(values[f"SLEW_{d}"] == 0.0 for d in "XYZKMN")  # off
+    assert all(values[f"MOT{i}_DIR"] == 1 for i in range(1, 7))
+
+
+def test_motor_direction_codes_and_the_spec(registry: ParameterRegistry) -> None:
+    assert not registry.set("MOT3_DIR", 0).ok  # 1 or -1 only
+    assert registry.set("MOT3_DIR", -1).ok
+    spec = allocator_spec(registry.snapshot(), 6)
+    assert spec.reversed == (False, False, True, False, False, False)
+    assert spec_values(spec)["MOT3_DIR"] == -1.0
 
 
 def test_enum_codes_refuse_non_codes(registry: ParameterRegistry) -> None:
@@ -125,8 +137,8 @@ def test_config_keys_share_the_parameter_ranges(tmp_path: Path) -> None:
     assert (specs["SUPPLY_V"].min_value, specs["SUPPLY_V"].max_value) == \
         vehicle.curve_table.voltage_range_v
     cases = {
-        "failsafe:\n  timeout_s: 30\n": ("failsafe.timeout_s", "[0.1, 10]"),
-        "failsafe:\n  timeout_s: 0.05\n": ("failsafe.timeout_s", "[0.1, 10]"),
+        "failsafe:\n  timeout_s: 30\n": ("failsafe.timeout_s", "[0.1, 3]"),
+        "failsafe:\n  timeout_s: 0.05\n": ("failsafe.timeout_s", "[0.1, 3]"),
         "pilot:\n  deadzone: 0.6\n": ("pilot.deadzone", "[0, 0.5]"),
         "output:\n  rate_hz: 250\n": ("output.rate_hz", "[1, 200]"),
     }
@@ -144,7 +156,7 @@ def test_config_keys_share_the_parameter_ranges(tmp_path: Path) -> None:
 
     from service.config.daemon_config import FailsafeConfig
 
-    with pytest.raises(ValidationError, match=r"timeout_s\n.*less than or equal to 10"):
+    with pytest.raises(ValidationError, match=r"timeout_s\n.*less than or equal to 3"):
         FailsafeConfig(timeout_s=30.0)
     # a thruster bound the parameter range cannot hold names the vehicle file
     weak = dataclasses.replace(vehicle.thrusters[2], f_min_n=-0.5)
