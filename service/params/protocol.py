@@ -84,7 +84,7 @@ class ParamProtocol:
         self._names = registry.names()
         self._index = {name: i for i, name in enumerate(self._names)}
         self._endpoint: MavlinkEndpoint | None = None
-        self._answering = False
+        self._answering: str | None = None  # the PARAM_SET being answered
         self._lists: dict[Requester, asyncio.Task[None]] = {}
         self._last_list_s: OrderedDict[Requester, float] = OrderedDict()
         self._list_tokens = float(LISTS_IN_FLIGHT)
@@ -191,11 +191,11 @@ class ParamProtocol:
         if name in self._index and msg.param_type != _REAL32:
             self._refuse(name, f"type {_type_name(msg.param_type)} refused, it is REAL32")
             return
-        self._answering = True
+        self._answering = name
         try:
             result = self.registry.set(name, float(msg.param_value))
         finally:
-            self._answering = False
+            self._answering = None
         if result.ok:
             self.counters.sets_accepted += 1
             answer = param_value(
@@ -217,8 +217,9 @@ class ParamProtocol:
         self._say(f"{name[:16]}: {reason}", mavlink2.MAV_SEVERITY_WARNING)
 
     def _on_change(self, name: str, value: float) -> None:
-        # an accepted PARAM_SET is answered by _on_set; announce only changes made elsewhere
-        if not self._answering and name in self._index:
+        # an accepted PARAM_SET is answered by _on_set; announce the changes made elsewhere,
+        # and those it made to other parameters (MOTn_DIR mirrors THRn_FMAX / THRn_FMIN)
+        if name != self._answering and name in self._index:
             self._send(self._value_message(name))
 
     def on_saved(self, generation: int, error: str | None) -> None:

@@ -32,7 +32,8 @@ def sim_config() -> SimConfig:
 
 
 def _start(work_dir: Path, **options: Any) -> LoopbackStack:
-    stack = LoopbackStack(StackOptions(vehicle_path=VEHICLE_FILE, **options), work_dir)
+    options.setdefault("vehicle_path", VEHICLE_FILE)
+    stack = LoopbackStack(StackOptions(**options), work_dir)
     return stack.start()
 
 
