@@ -1,0 +1,143 @@
+"""ThrustControl in process: the failsafe action, its bounds, and neutral for good on stop.
+
+The daemon's ThrustControl as `rovalloc run` builds it, no links: MANUAL_CONTROL frames through
+pymavlink's codec, the assists fed ATTITUDE and SCALED_PRESSURE2 dated now.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import pytest
+from pymavlink.dialects.v20 import common as mavlink2
+
+from allocator import load_vehicle
+from service.assist import AssistMode
+from service.config.daemon_config import ServiceConfig
+from service.daemon.control import FailsafeEvent, ThrustControl
+from service.params.registry import ParameterRegistry
+from service.params.table import build_specs, make_validator
+from tests.support.procs import VEHICLE_FILE
+
+TIMEOUT_S = 0.1
+_SENDER = mavlink2.MAVLink(None, srcSystem=255, srcComponent=190)
+
+
+def _frame(msg: Any) -> Any:
+    return mavlink2.MAVLink(None).parse_char(msg.pack(_SENDER))
+
+
+def _control(action: int, hold_s: float = 30.0) -> ThrustControl:
+    vehicle = load_vehicle(VEHICLE_FILE)
+    config = ServiceConfig(source="<test>", vehicle_path=VEHICLE_FILE)
+    registry = ParameterRegistry(build_specs(config, vehicle), None,
+                                 validator=make_validator(vehicle))
+    registry.set_many({"FS_TIMEOUT": TIMEOUT_S, "FS_ACTION": action, "FS_HOLD_S": hold_s})
+    control = ThrustControl(config, vehicle, registry)
+    control.arming.command(True)
+    return control
+
+
+def _sense(control: ThrustControl, depth_m: float = 2.0) -> None:
+    now = time.monotonic()
+    for dt in (-0.04, -0.02, 0.0):
+        control.assists.on_autopilot(_frame(_SENDER.attitude_encode(0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                                                                    0.0)), now + dt)
+        control.assists.on_autopilot(_frame(_SENDER.scaled_pressure2_encode(
+            0, 1013.25 + 1000.0 * 9.81 * depth_m / 100.0, 0.0, 1500)), now + dt)
+
+
+def _pilot(control: ThrustControl, x: int, z: int) -> None:
+    assert control.on_manual_control(_frame(_SENDER.manual_control_encode(1, x, 0, z, 0, 0)),
+                                     None)
+
+
+def _lose(control: ThrustControl) -> int:
+    """Wait out the timeout (sensing fresh meanwhile) and tick: the failsafe event."""
+    deadline = time.monotonic() + TIMEOUT_S + 0.02
+    while time.monotonic() < deadline:
+        _sense(control)
+        time.sleep(0.01)
+    return control.tick(time.monotonic())
+
+
+def test_hold_depth_is_the_assists_command_not_the_stale_sticks() -> None:
+    control = _control(action=1)
+    _sense(control)
+    _pilot(control, x=800, z=100)  # full ahead, diving: what a replay would keep doing
+    assert control.command.thrust_n[:4].any() and control.command.thrust_n[4:].any()
+    assert _lose(control) == FailsafeEvent.LOST
+    assert control.failsafe and control.fs.active
+    assert control.assists.mode is AssistMode.DEPTH_HOLD
+    cmd = control.command
+    # nothing of the sticks: no surge at all, the verticals only the depth loop's (at its
+    # target, at rest, its integral term started from zero: about nothing yet)
+    assert list(cmd.thrust_n[:4]) == [0.0] * 4
+    assert max(abs(f) for f in cmd.thrust_n[4:]) < 1.0
+    for _ in range(5):  # the refresh goes on holding
+        _sense(control, 2.05)  # 5 cm deeper: the depth loop pushes up (negative Z thrust)
+        control.tick(control.pacer.refresh_due_s)
+    assert control.fs.holding(time.monotonic(), control.assists.mode)
+    assert all(f < 0.0 for f in control.command.thrust_n[4:])
+    assert list(control.command.thrust_n[:4]) == [0.0] * 4
+
+
+@pytest.mark.parametrize("why", ["neutral action", "no depth", "disarmed"])
+def test_neutral_when_the_action_cannot_hold(why: str) -> None:
+    control = _control(action=0 if why == "neutral action" else 1)
+    if why != "no depth":
+        _sense(control)
+    _pilot(control, x=800, z=100)
+    if why == "disarmed":
+        control.arming.command(False)
+        control.neutral_now()
+    control.tick(time.monotonic())
+    deadline = time.monotonic() + TIMEOUT_S + 0.02
+    while time.monotonic() < deadline:
+        if why != "no depth":
+            _sense(control)
+        time.sleep(0.01)
+    assert control.tick(time.monotonic()) == FailsafeEvent.LOST
+    assert not control.fs.active and control.fs.doing == "thrusters neutral"
+    assert control.command is control.neutral
+
+
+def test_the_hold_ends_in_neutral_after_fs_hold_s() -> None:
+    control = _control(action=1, hold_s=1.0)
+    _sense(control)
+    _pilot(control, x=0, z=500)
+    _lose(control)
+    assert control.fs.active
+    since = time.monotonic()
+    while time.monotonic() - since < 1.05:
+        _sense(control)
+        control.tick(time.monotonic())
+        time.sleep(0.02)
+    assert not control.fs.active and control.command is control.neutral
+    assert any("held depth 1 s" in text for _, text in control.notices), control.notices
+
+
+def test_after_a_stop_no_refresh_commands_thrust_again() -> None:
+    control = _control(action=0)
+    _pilot(control, x=800, z=500)
+    assert control.command.thrust_n.any()
+    control.neutral_now(final=True)
+    for _ in range(3):  # input still fresh: a refresh would have resent the pilot's demand
+        control.tick(control.pacer.refresh_due_s)
+        assert control.command is control.neutral
+
+
+def test_motor_direction_mirrors_the_bounds_and_a_refused_rebuild_puts_both_back() -> None:
+    control = _control(action=0)
+    registry = control.registry
+    assert registry.set("MOT2_DIR", -1).ok
+    assert (registry.get("THR2_FMAX"), registry.get("THR2_FMIN")) == pytest.approx((39.9, -51.4))
+    # set back: mirrored back
+    assert registry.set("MOT2_DIR", 1).ok
+    assert (registry.get("THR2_FMAX"), registry.get("THR2_FMIN")) == pytest.approx((51.4, -39.9))
+    # restoring after a refused rebuild puts the values back as they were, unmirrored
+    control._restoring = True
+    registry.set_many({"MOT2_DIR": -1, "THR2_FMAX": 51.4, "THR2_FMIN": -39.9})
+    control._restoring = False
+    assert (registry.get("THR2_FMAX"), registry.get("THR2_FMIN")) == pytest.approx((51.4, -39.9))
