@@ -44,6 +44,7 @@ _SCRIPT_HOLD_MAX_MS = 400.0  # a longer hold is a longer run under thrust after 
 _HOLD_PERIODS = 5  # the hold must outlast this many output periods (a lost frame or two)
 _HOLD_DEFAULT_MS = 200.0
 _RC_OVERRIDE_PERIODS = 5
+_FS_PILOT_DISARM = 2  # ArduSub FS_PILOT_INPUT: 0 disabled, 1 warn only, 2 disarm
 
 
 @dataclass(frozen=True)
@@ -81,7 +82,8 @@ def required_parameters(settings: DaemonSettings) -> tuple[str, ...]:
         script = ("SCR_ENABLE", "RVA_VER", "RVA_SYSID", "RVA_COMPID", "RVA_HOLD_MS",
                   "RVA_FALLBACK", "RVA_OUT_MASK", "RVA_PWM_MIN", "RVA_PWM_MAX")
         frame = ("FRAME_CONFIG",) if settings.frame_config is not None else ()
-        return (*script, *ap.OWN_SYSID_NAMES, *ap.GCS_SYSID_NAMES, *outputs, *frame)
+        hold = ("FS_PILOT_INPUT",) if settings.failsafe_holds_depth else ()
+        return (*script, *ap.OWN_SYSID_NAMES, *ap.GCS_SYSID_NAMES, *outputs, *frame, *hold)
     if settings.mode is OutputMode.RC_OVERRIDE:
         return (*ap.GCS_SYSID_NAMES, "RC_OVERRIDE_TIME", *outputs)
     if settings.mode is OutputMode.SERVO:
@@ -154,6 +156,14 @@ def _script(s: DaemonSettings, p: Mapping[str, float | None]) -> list[Finding]:
             "first; it must mix for this vehicle's layout",
             needs_reboot=True, fatal=s.fallback is Fallback.AUTOPILOT,
             needed_value=s.frame_config))
+    pilot_fs = p.get("FS_PILOT_INPUT")
+    if s.failsafe_holds_depth and pilot_fs == _FS_PILOT_DISARM:
+        # ArduSub/failsafe.cpp: no MANUAL_CONTROL for FS_PILOT_TIMEOUT -> disarm; in this mode
+        # nothing else of ours refreshes that timer once the pilot is lost
+        out.append(Finding("FS_PILOT_INPUT", pilot_fs, "1 (warn only) to hold depth longer",
+                           "ArduSub disarms FS_PILOT_TIMEOUT after the pilot's last "
+                           "MANUAL_CONTROL, which ends the failsafe depth hold (FS_ACTION 1)",
+                           fatal=False, needed_value=1))
     return out
 
 

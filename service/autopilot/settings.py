@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 from allocator import Vehicle
 from service.autopilot import ardusub_params as ap
-from service.config.daemon_config import Fallback, OutputMode, ServiceConfig
+from service.config.daemon_config import FailsafeAction, Fallback, OutputMode, ServiceConfig
 
 __all__ = ["DaemonSettings", "settings_from_config"]
 
@@ -28,6 +28,7 @@ class DaemonSettings:
     pwm_range_us: tuple[float, float] | None = None  # the PWM range our thrusters use
     frame_config: int | None = None  # the ArduSub FRAME_CONFIG of this vehicle (None: unchecked)
     gcs_system_ids: tuple[int, ...] = ()  # the pilot's ground stations (button forwarding)
+    failsafe_holds_depth: bool = False  # failsafe.action depth_hold (FS_ACTION 1)
 
     @property
     def output_period_ms(self) -> float:
@@ -72,4 +73,5 @@ def settings_from_config(
         pwm_range_us=(float(vehicle.pwm_min_us), float(vehicle.pwm_max_us)),
         frame_config=frame,
         gcs_system_ids=config.pilot.gcs_system_ids,
+        failsafe_holds_depth=config.failsafe.action is FailsafeAction.DEPTH_HOLD,
     )

@@ -54,11 +54,12 @@ def _watch(sim: MavPeer, vehicle: Vehicle,
 
 
 def _lose_the_pilot(action: str, depth_source: bool, start_stack: Any, gcs_for: Any,
-                    sim_peer_for: Any, vehicle: Vehicle) -> dict[str, Any]:
+                    sim_peer_for: Any, vehicle: Vehicle,
+                    sim_params: dict[str, float] = AUTOPILOT_WARNS) -> dict[str, Any]:
     stack: LoopbackStack = start_stack(
         sim_telemetry_rate_hz=50.0, failsafe_timeout_s=FAILSAFE_S,
         daemon_overrides={"failsafe": {"action": action, "hold_s": HOLD_S}},
-        sim_params=AUTOPILOT_WARNS)
+        sim_params=sim_params)
     gcs = gcs_for(stack)
     sim = sim_peer_for(stack)
     stack.wait_preflight()
@@ -130,3 +131,19 @@ def test_neutral_on_pilot_loss(start_stack, gcs_for, sim_peer_for, vehicle: Vehi
     assert run["status"]["failsafe"] is True
     assert run["status"]["failsafe_action"]["holding"] is False
     assert any("Pilot input lost: thrusters neutral" in t for t in run["texts"]), run["texts"]
+
+
+def test_ardusubs_own_pilot_failsafe_ends_the_hold(start_stack, gcs_for, sim_peer_for,
+                                                   vehicle: Vehicle) -> None:
+    # ArduSub's default FS_PILOT_INPUT 2: the preflight says what it does to the hold
+    run = _lose_the_pilot("depth_hold", True, start_stack, gcs_for, sim_peer_for, vehicle,
+                          sim_params={})
+    stack = run["stack"]
+    findings = {f["parameter"]: f for f in stack.status()["preflight"]["findings"]}
+    assert findings["FS_PILOT_INPUT"]["fatal"] is False
+    assert run["status"]["failsafe_action"]["holding"] is True  # held at first
+    # FS_PILOT_TIMEOUT (3 s) after the last MANUAL_CONTROL ArduSub disarms; the daemon follows
+    _, later = _watch(run["sim"], vehicle, max(0.5, 3.5 - (time.monotonic() - run["silent_from"])))
+    assert later[-1] == [1500] * 6
+    status = stack.status()
+    assert status["armed"] is False and status["failsafe_action"]["holding"] is False

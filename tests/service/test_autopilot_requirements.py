@@ -152,3 +152,15 @@ def test_settings_from_the_shipped_config() -> None:
     assert s.mode is OutputMode.SCRIPT
     assert s.thruster_outputs == OUTPUTS and s.frame_config == 1
     assert evaluate(s, script_params()) == []
+
+
+def test_failsafe_depth_hold_is_told_that_ardusub_disarms_on_its_own_pilot_failsafe() -> None:
+    plain = settings(OutputMode.SCRIPT)
+    hold = settings(OutputMode.SCRIPT, failsafe_holds_depth=True)
+    assert "FS_PILOT_INPUT" not in required_parameters(plain)
+    assert "FS_PILOT_INPUT" in required_parameters(hold)
+    assert evaluate(plain, script_params(FS_PILOT_INPUT=2)) == []
+    found = by_param(evaluate(hold, script_params(FS_PILOT_INPUT=2)))["FS_PILOT_INPUT"]
+    assert not found.fatal and found.needed_value == 1  # a warning: neutral is still safe
+    assert "ends the failsafe depth hold" in found.text()
+    assert evaluate(hold, script_params(FS_PILOT_INPUT=1)) == []
