@@ -193,6 +193,7 @@ class ThrustControl:
             self.failsafe = False
             self._resumed = True
             self.fs.cancel()
+            self.shaper.reset()  # the demand ramps up from zero, not from before the failsafe
         self.drive()
         return True
 
@@ -292,6 +293,7 @@ class ThrustControl:
             self.failsafe = True
             self.counters.failsafe_events += 1
             self.command = self.neutral
+            self.shaper.reset()
             if self.fs.on_lost(now_s, self.arming.armed and not self.stopped, self.assists):
                 self.command = self._allocate()  # the assists' hold, on a zero pilot wrench
             self._send_now(now_s)

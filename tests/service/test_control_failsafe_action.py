@@ -1,4 +1,5 @@
-"""ThrustControl in process: the failsafe action, its bounds, and neutral for good on stop.
+"""ThrustControl in process: the failsafe action, its bounds, neutral for good on stop, the
+slew limit's restarts.
 
 The daemon's ThrustControl as `rovalloc run` builds it, no links: MANUAL_CONTROL frames through
 pymavlink's codec, the assists fed ATTITUDE and SCALED_PRESSURE2 dated now.
@@ -141,3 +142,26 @@ def test_motor_direction_mirrors_the_bounds_and_a_refused_rebuild_puts_both_back
     registry.set_many({"MOT2_DIR": -1, "THR2_FMAX": 51.4, "THR2_FMIN": -39.9})
     control._restoring = False
     assert (registry.get("THR2_FMAX"), registry.get("THR2_FMIN")) == pytest.approx((51.4, -39.9))
+
+
+def test_the_slew_limit_restarts_from_zero_after_a_disarm_and_a_failsafe() -> None:
+    control = _control(action=0)
+    assert control.registry.set("SLEW_X", 2.0).ok
+    full_x = control.pilot.full_stick[0]
+    deadline = time.monotonic() + 0.7  # 2 full sticks per second: full in 0.5 s
+    while time.monotonic() < deadline:
+        _pilot(control, x=1000, z=500)
+        time.sleep(0.01)
+    assert control.command.tau_achieved[0] > 0.9 * full_x
+    for reset in ("disarm", "failsafe"):
+        if reset == "disarm":
+            control.arming.command(False)
+            control.neutral_now()
+            assert control.command is control.neutral  # neutral at once, not ramped down
+            control.arming.command(True)
+            control.neutral_now()  # what the daemon does on every arming change
+        else:
+            _lose(control)
+            assert control.command is control.neutral
+        _pilot(control, x=1000, z=500)  # the stick still full: no step back to full
+        assert control.command.tau_achieved[0] < 0.1 * full_x, reset
