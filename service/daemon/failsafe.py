@@ -10,10 +10,13 @@ thruster) decides *when*; this module decides *what*:
   computed from the sensors each cycle; nothing of the input that timed out goes into it.
   Neutral instead, at once: without a depth source (DEPTH HOLD refused); when the depth or
   attitude goes stale during the hold (the assists drop to MANUAL) or the mode is changed away
-  from DEPTH HOLD; ``FS_HOLD_S`` after the loss; on disarm; when the daemon stops.
+  from DEPTH HOLD; ``FS_HOLD_S`` after the loss; ``FS_ACTION`` set to 0; on disarm; when the
+  daemon stops.
 
 When the pilot's input comes back the pilot drives again, in DEPTH HOLD: the mode stays, as
-ArduSub's does after its own failsafe changed it (``FS_GCS_ENABLE`` 3, "enter depth hold").
+after ArduSub's own "Enter Depth Hold" failsafe action, which runs once when its failsafe
+triggers and leaves the mode to the pilot afterwards (ArduSub's Safety Setup page,
+bluerobotics/ardusub-gitbook ``reference/ardusub/safety-setup-page.md``).
 """
 
 from __future__ import annotations
@@ -54,7 +57,8 @@ class FailsafeHold:
     def holding(self, now_s: float, mode: AssistMode) -> bool:
         """Whether the hold goes on at ``now_s`` with the assists in ``mode``."""
         since = self._since_s
-        return since is not None and mode is AssistMode.DEPTH_HOLD and now_s - since <= self.hold_s
+        return (since is not None and self.action is FailsafeAction.DEPTH_HOLD
+                and mode is AssistMode.DEPTH_HOLD and now_s - since <= self.hold_s)
 
     def ended(self, now_s: float, mode: AssistMode) -> str | None:
         """Why a hold in force ends now (then it is over), or None."""
@@ -62,6 +66,8 @@ class FailsafeHold:
         if since is None or self.holding(now_s, mode):
             return None
         self._since_s = None
+        if self.action is not FailsafeAction.DEPTH_HOLD:
+            return "Failsafe: FS_ACTION 0, thrusters neutral"
         if mode is not AssistMode.DEPTH_HOLD:
             return f"Failsafe: {mode.label}, thrusters neutral"
         return f"Failsafe: held depth {self.hold_s:g} s, thrusters neutral"

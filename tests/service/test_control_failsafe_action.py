@@ -165,3 +165,16 @@ def test_the_slew_limit_restarts_from_zero_after_a_disarm_and_a_failsafe() -> No
             assert control.command is control.neutral
         _pilot(control, x=1000, z=500)  # the stick still full: no step back to full
         assert control.command.tau_achieved[0] < 0.1 * full_x, reset
+
+
+def test_fs_action_set_to_0_during_a_hold_ends_it() -> None:
+    control = _control(action=1)
+    _sense(control)
+    _pilot(control, x=0, z=500)
+    _lose(control)
+    assert control.fs.active
+    assert control.registry.set("FS_ACTION", 0).ok
+    _sense(control)
+    control.tick(time.monotonic())
+    assert not control.fs.active and control.command is control.neutral
+    assert any("FS_ACTION 0" in text for _, text in control.notices), control.notices
