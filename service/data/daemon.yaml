@@ -47,7 +47,9 @@ autopilot:
   fallback: neutral
 
 failsafe:
-  timeout_s: 1.0
+  timeout_s: 1.0          # 0.1 .. 3 s, ArduSub's FS_PILOT_TIMEOUT range
+  action: neutral         # or depth_hold: the assists hold depth while a depth source is valid
+  hold_s: 30.0            # depth_hold: neutral after this long without the pilot
 
 arming:
   start_armed: false
