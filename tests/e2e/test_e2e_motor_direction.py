@@ -3,7 +3,7 @@
 The simulator's vehicle has thruster 1 (front right) reversed; the daemon allocates for the
 shipped vehicle until MOT1_DIR = -1 is set over MAVLink. Then the allocator is rebuilt with the
 thruster reversed (its PWM mirrored, its bounds mirrored: a T200's forward side now pushes
-against d_b) and the simulator applies the wrench asked for. Lockstep, 200 Hz output.
+against d_b) and the simulator applies the wrench asked for. Real time, 50 Hz output.
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ from demo.stack import LoopbackStack
 from tests.e2e.e2e_helpers import arm, demanded, drain, fly
 from tests.support.procs import VEHICLE_FILE, MavPeer, manual_control
 
+FLIGHT_S = 1.5  # per manoeuvre, real time: the thrust has settled (T200 lag) by its end
 HALF_FORWARD = (500, 0, 500, 0)
 # full astern and to starboard: thruster 1 (d_b aft and to starboard) at its positive bound,
 # which reversed is the T200's weaker reverse side
@@ -40,7 +41,7 @@ def _thruster_1_reversed(tmp_path: Path) -> Path:
 def _set_and_read(gcs: MavPeer, name: str, value: float, names: set[str]) -> dict[str, float]:
     """PARAM_SET `name`, then the PARAM_VALUEs of `names` that come within 5 s; the pilot's
     input goes on meanwhile (no failsafe)."""
-    drain(gcs)  # the lockstep telemetry piled up: the answer must not wait behind it
+    drain(gcs)  # the telemetry piled up meanwhile: the answer must not wait behind it
     gcs.send(gcs.mav.param_set_encode(1, 191, name.encode(), value, 9))
     got: dict[str, float] = {}
     deadline = time.monotonic() + 5.0
@@ -55,17 +56,14 @@ def _set_and_read(gcs: MavPeer, name: str, value: float, names: set[str]) -> dic
 def test_reversed_thruster_restored_by_mot_dir(start_stack, gcs_for, vehicle: Vehicle,
                                                tmp_path: Path) -> None:
     # the stack gives its vehicle to the simulator; the daemon keeps the shipped one
-    # (ArduSub's own pilot-input failsafe off: lockstep time runs faster than the test's)
-    stack: LoopbackStack = start_stack(lockstep=True, output_rate_hz=200.0,
-                                       vehicle_path=_thruster_1_reversed(tmp_path),
-                                       daemon_overrides={"vehicle": str(VEHICLE_FILE)},
-                                       sim_params={"FS_PILOT_INPUT": 0.0})
+    stack: LoopbackStack = start_stack(vehicle_path=_thruster_1_reversed(tmp_path),
+                                       daemon_overrides={"vehicle": str(VEHICLE_FILE)})
     gcs = gcs_for(stack)
     arm(gcs)
     n = vehicle.n_thrusters
-    fly(gcs, n, (0, 0, 500, 0), 1.0)
+    fly(gcs, n, (0, 0, 500, 0), FLIGHT_S)
     tau_d = demanded(stack, *HALF_FORWARD[:2])
-    wrong = fly(gcs, n, HALF_FORWARD, 1.0).states[-1].tau_b
+    wrong = fly(gcs, n, HALF_FORWARD, FLIGHT_S).states[-1].tau_b
     # the premise: the reversed thruster pushes against the allocation (yaw and sway appear)
     assert np.abs(wrong[[0, 1, 5]] - tau_d[[0, 1, 5]]).max() > 10.0, wrong
 
@@ -85,14 +83,14 @@ def test_reversed_thruster_restored_by_mot_dir(start_stack, gcs_for, vehicle: Ve
     reversed_vehicle = vehicle.with_thruster(0, reversed_=True, f_min_n=-51.4, f_max_n=39.9)
     allocator = Allocator(reversed_vehicle, compensate_coupling=True)
     want_half = allocator.allocate(tau_d).tau_achieved  # pitch (M) is no thruster's here
-    right = fly(gcs, n, HALF_FORWARD, 1.0).states[-1].tau_b
+    right = fly(gcs, n, HALF_FORWARD, FLIGHT_S).states[-1].tau_b
     print(f"half forward: |TAU_B - wanted| {np.abs(wrong - want_half).max():.1f} with the "
           f"thruster reversed, {np.abs(right - want_half).max():.2f} after MOT1_DIR = -1")
     np.testing.assert_allclose(right, want_half, atol=0.2)
 
     # saturated: thruster 1 stays inside its mirrored bounds
     want = allocator.allocate(demanded(stack, *ASTERN_STARBOARD[:2]))
-    flight = fly(gcs, n, ASTERN_STARBOARD, 1.0)
+    flight = fly(gcs, n, ASTERN_STARBOARD, FLIGHT_S)
     last = flight.states[-1]
     print(f"full astern + starboard: thruster 1 {last.thrust_n[0]:+.2f} N (allocated "
           f"{want.thrust_n[0]:+.2f} N, bounds [{allocator.f_min_n[0]:.1f}, "
@@ -107,7 +105,7 @@ def test_reversed_thruster_restored_by_mot_dir(start_stack, gcs_for, vehicle: Ve
     # full ahead and to port: thruster 1 at its negative bound, the T200's forward side, -51.4 N
     # (unmirrored bounds would have held it to -39.9 N)
     want = allocator.allocate(demanded(stack, *AHEAD_PORT[:2]))
-    last = fly(gcs, n, AHEAD_PORT, 1.0).states[-1]
+    last = fly(gcs, n, AHEAD_PORT, FLIGHT_S).states[-1]
     print(f"full ahead + port: thruster 1 {last.thrust_n[0]:+.2f} N (allocated "
           f"{want.thrust_n[0]:+.2f} N)")
     assert want.thrust_n[0] == np.float64(allocator.f_min_n[0]) < -51.0
