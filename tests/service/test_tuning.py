@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -58,6 +59,29 @@ def test_motor_direction_codes_and_the_spec(registry: ParameterRegistry) -> None
     spec = allocator_spec(registry.snapshot(), 6)
     assert spec.reversed == (False, False, True, False, False, False)
     assert spec_values(spec)["MOT3_DIR"] == -1.0
+
+
+def test_motor_direction_is_seeded_by_the_vehicle_file_and_builds_the_same_allocator() -> None:
+    config = load_service_config(REPO / "config" / "daemon.yaml")
+    vehicle = load_vehicle(config.vehicle_path)
+    flipped = dataclasses.replace(vehicle.thrusters[4], reversed=True, f_max_n=39.9,
+                                  f_min_n=-51.4)
+    mounted = dataclasses.replace(vehicle, thrusters=(*vehicle.thrusters[:4], flipped,
+                                                      vehicle.thrusters[5]))
+    values = {s.name: s.default for s in build_specs(config, mounted)}
+    assert values["MOT5_DIR"] == -1 and values["MOT1_DIR"] == 1
+    spec = allocator_spec(values, 6)
+    assert spec.reversed == (False,) * 4 + (True, False)
+    # from the file as it is, and from the shipped vehicle with MOT5_DIR = -1 and the bounds
+    # mirrored: one allocator
+    tau = np.array([10.0, -5.0, 30.0, 1.0, 0.0, 2.0])
+    a = build_allocator(mounted, spec).allocate(tau)
+    b = build_allocator(vehicle, spec).allocate(tau)
+    np.testing.assert_array_equal(a.pwm_us, b.pwm_us)
+    np.testing.assert_allclose(a.thrust_n, b.thrust_n)
+    normal = build_allocator(vehicle, allocator_spec(
+        {s.name: s.default for s in build_specs(config, vehicle)}, 6)).allocate(tau)
+    assert normal.pwm_us[4] > 1500 > a.pwm_us[4]  # the verticals push down: PWM mirrored
 
 
 def test_enum_codes_refuse_non_codes(registry: ParameterRegistry) -> None:
