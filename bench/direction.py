@@ -7,7 +7,8 @@ table and writes bench/results/direction.json. Not a test.
 * Sticks: N seeded MANUAL_CONTROL sets (x, y, r uniform in -1000..1000, z in ArduSub's 0..1000),
   each axis at neutral with probability 1/4 (pilots often fly one or two axes).
 * The daemon: the PilotMapper and Allocator built from config/daemon.yaml's defaults
-  (``service.daemon.allocation_setup``: what `rovalloc run` builds), then the integer PWM it sends.
+  (``service.daemon.allocation_setup``: what `rovalloc run` builds) at full pilot gain (a gain
+  button pressed up to JS_GAIN_MAX), then the integer PWM it sends.
 * Decoded like the vehicle does it: thrust from the T200 table at the vehicle's voltage for
   each PWM (zero band and µs rounding included), wrench = B · thrust.
 * Angle between the achieved and the demanded wrench in a space where every controlled DOF is
@@ -144,6 +145,8 @@ def main() -> int:
                         help="daemon YAML whose allocation is measured")
     args = parser.parse_args()
     daemon = daemon_allocation(args.config, defaults_only=True)
+    # full pilot gain (JS_GAIN_DEFAULT 1): the whole stick authority, saturation included
+    daemon.pilot.set_gain_limits(dataclasses.replace(daemon.pilot.gain.limits, default=1.0))
     results = measure(daemon, random_sticks(args.sticks, args.seed))
     print(results["options"])
     print(f"{args.sticks} seeded stick sets, {results['counted']} above {MIN_DEMAND:.0%} of the "

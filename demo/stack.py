@@ -168,7 +168,8 @@ class LoopbackStack:
         base: dict[str, Any] = {
             "vehicle": str(self.vehicle_path),
             "identity": {"system_id": 1, "component_id": 191},
-            "pilot": {"gcs_system_ids": [255]},
+            # full authority (ArduSub's gain starts at 0.5): the scripted sticks reach saturation
+            "pilot": {"gcs_system_ids": [255], "gain": {"default": 1.0}},
             "allocation": {"feasibility": o.feasibility.value, "distribution": "min_norm"},
             "output": {"mode": o.output_mode.value, "rate_hz": o.output_rate_hz},
             "failsafe": {"timeout_s": o.failsafe_timeout_s},

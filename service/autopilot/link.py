@@ -6,8 +6,9 @@
 * Arming: an arm refused while preflight has not passed (`arm_refusal`); in the script output
   mode an arm/disarm to our component is also sent to the autopilot, and the autopilot's armed
   bit is followed (one action arms both); an autopilot that refuses our arm disarms us too.
-* The pilot's MANUAL_CONTROL re-encoded for the autopilot (`service.autopilot.manual`), unless
-  the link is shared (behind a MAVLink router the autopilot gets the pilot's own frames).
+* The pilot's MANUAL_CONTROL re-encoded for the autopilot (`service.autopilot.manual`) without
+  the daemon's own buttons (`pilot.buttons`, acted on by `service.daemon.buttons`), unless the
+  link is shared (behind a MAVLink router the autopilot gets the pilot's own frames).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from service.autopilot.preflight import Preflight, PreflightState
 from service.autopilot.requirements import settings_from_config
 from service.autopilot.script import SCRIPT_VERSION
 from service.config.daemon_config import OutputMode, ServiceConfig
+from service.daemon.buttons import PilotButtons
 from service.daemon.control import ThrustControl
 
 __all__ = ["AutopilotLink"]
@@ -58,7 +60,10 @@ class AutopilotLink:
         self.preflight = Preflight(settings, target_system=self.ids[0],
                                    target_component=self.ids[1], send=self._send, report=say)
         self.preflight.listeners.append(self._on_preflight)
-        self.manual = ManualForwarder(config.autopilot.fallback, config.pilot.own_buttons)
+        self.buttons = PilotButtons(config.pilot, control.pilot, arm=self.request_arm,
+                                    set_mode=control.assists.request, say=say)
+        control.on_buttons = self.buttons.on_frame
+        self.manual = ManualForwarder(config.autopilot.fallback, tuple(config.pilot.buttons))
         self._forward_manual = True
 
     def attach(self, endpoint: MavlinkEndpoint, *, shared: bool) -> None:
@@ -139,19 +144,25 @@ class AutopilotLink:
             self._rl.log(logging.WARNING, "arm", "arm/disarm with param1=%r from %d/%d "
                          "refused (must be 0 or 1)", msg.param1, *src)
             return int(mavlink2.MAV_RESULT_DENIED)
-        arm = msg.param1 == 1.0
+        params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6,
+                  msg.param7)
+        return self.request_arm(msg.param1 == 1.0, f"command from {src[0]}/{src[1]}", params)
+
+    def request_arm(self, arm: bool, why: str, params: tuple[float, ...] = ()) -> int:
+        """Arm or disarm (`why` names the source: a command, a joystick button); returns the
+        MAV_RESULT. An arm is refused while preflight has not passed; in the script mode the
+        autopilot is sent the same command (`params`, or just param1)."""
         refusal = self.arm_refusal() if arm else None
         if refusal is not None:
-            counters.arm_denied += 1
-            _log.warning("arm from %d/%d refused: %s", *src, refusal)
+            self.control.counters.arm_denied += 1
+            _log.warning("arm (%s) refused: %s", why, refusal)
             self._say(f"Arming refused: {refusal}", mavlink2.MAV_SEVERITY_CRITICAL)
             return int(mavlink2.MAV_RESULT_DENIED)
         if self.control.arming.command(arm):
-            self._armed_changed(f"command from {src[0]}/{src[1]}")
+            self._armed_changed(why)
         if self.mode is OutputMode.SCRIPT:
-            params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6,
-                      msg.param7)
-            self._send(command_long(self.ids[0], self.ids[1], _ARM_DISARM, params))
+            self._send(command_long(self.ids[0], self.ids[1], _ARM_DISARM,
+                                    params or (1.0 if arm else 0.0,)))
         return int(mavlink2.MAV_RESULT_ACCEPTED)
 
     def _arm_both(self, why: str) -> None:

@@ -6,7 +6,7 @@ would never see the pilot's buttons (arm, modes, lights, camera tilt, gripper: A
 (its system and component id and sequence number: ArduSub takes MANUAL_CONTROL only from
 ``MAV_GCS_SYSID``) with
 
-* the buttons the daemon owns (`pilot.own_buttons`) cleared, and
+* the buttons the daemon owns (`pilot.buttons`, `service.daemon.buttons`) cleared, and
 * the sticks, by `autopilot.fallback`: ``neutral`` sends centred sticks (x, y, r, s, t 0, z 500),
   so ArduSub's own mixer never gets live sticks from us and has nothing to fly with if it ever
   drives the thrusters; ``autopilot`` sends them as received, so ArduSub's mixer flies the

@@ -45,9 +45,9 @@ from service.config.declare import (
     config_error,
     seeded,
 )
+from service.config.pilot_controls import ButtonMap, GainConfig, default_buttons
 from service.config.values import (
     LOG_LEVELS,
-    Button,
     Channel,
     ComponentId,
     Endpoint,
@@ -62,6 +62,7 @@ from service.config.values import (
     system_or_auto,
 )
 from service.errors import ConfigError
+from service.pilot.buttons import DEFAULT_BUTTONS
 
 __all__ = [
     "AllocationConfig",
@@ -123,8 +124,15 @@ class PilotConfig:
         description="full-stick wrench per DOF (mapping X Y Z K M N, N and N·m)")
     deadzone: Number = seeded("PILOT_DZ", 0.05, "stick dead zone, fraction of full stick")
     expo: Number = seeded("PILOT_EXPO", 0.0, "stick expo, 0 linear .. 1 cubic")
-    own_buttons: tuple[Button, ...] = Field(
-        default=(), description="MANUAL_CONTROL button numbers (0..31) kept from ArduSub")
+    gain: GainConfig = Field(default_factory=GainConfig, description=(
+        "pilot gain, ArduSub's JS_GAIN_*: the `pilot.gain:` table below"))
+    buttons: ButtonMap = Field(
+        default_factory=default_buttons,
+        description=("the daemon's joystick buttons: MANUAL_CONTROL button number (0..31) -> "
+                     "function (gain_up, gain_down, arm, disarm, mode_manual, mode_stabilize, "
+                     "mode_depth_hold, reserved); they act on the press and never reach the "
+                     "autopilot; default: ArduSub's own buttons for the modes and the gain"),
+        json_schema_extra={"default": {str(k): v.value for k, v in DEFAULT_BUTTONS.items()}})
 
 
 @pydantic.dataclasses.dataclass(frozen=True, config=SECTION)

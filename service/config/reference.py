@@ -16,6 +16,7 @@ from typing import Any, get_type_hints
 from pydantic import TypeAdapter
 
 from service.config.daemon_config import DaemonFile, FullStick
+from service.config.pilot_controls import GainConfig
 from service.mqtt.config import MqttConfig
 
 __all__ = ["config_reference", "write_config_reference"]
@@ -31,7 +32,8 @@ A key that seeds a tunable parameter is bounded by that parameter's range.
 """
 
 # sections the file spells differently from the field they fill
-_NESTED: dict[tuple[str, str], type] = {("pilot", "full_stick"): FullStick}
+_NESTED: dict[tuple[str, str], type] = {("pilot", "full_stick"): FullStick,
+                                         ("pilot", "gain"): GainConfig}
 _NOT_KEYS = {("mqtt", "source")}  # filled in by the loader, refused in the file
 
 

@@ -132,6 +132,9 @@ class ThrustControl:
         self.notices: list[tuple[int, str]] = []  # (MAV_SEVERITY, text) for the daemon to say
         self._loop: asyncio.AbstractEventLoop | None = None
         self._deferred: asyncio.TimerHandle | None = None  # an input frame over the budget
+        # the pilot's buttons of an accepted frame (service.daemon.buttons), and whether the
+        # frame ends a silence
+        self.on_buttons: Callable[[Any, bool], None] | None = None
         self.assists = DaemonAssists(vehicle, values,
                                      lambda sev, text: self.notices.append((sev, text)))
         self.assists.set_param = lambda name, value: _set_quietly(registry, name, value)
@@ -171,6 +174,8 @@ class ThrustControl:
         if pilot != self._pilot and not self._take_control(pilot, rx_s):
             return False
         self.counters.manual_control += 1
+        if self.on_buttons is not None:  # before the sticks: a gain step counts for this frame
+            self.on_buttons(msg, self.failsafe)
         self._tau_d = self.pilot.wrench_values(
             msg.x, msg.y, msg.z, msg.r, msg.s, msg.t, msg.enabled_extensions
         )

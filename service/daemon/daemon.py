@@ -219,7 +219,7 @@ class Daemon:
             if self.gcs is not None and self.gcs.peers:
                 names = subsystem_scale_names(self.vehicle)
                 for msg in [*telemetry_messages(self.control.command, names),
-                            *self.control.assists.telemetry()]:
+                            *self.control.assists.telemetry(), *self.link.buttons.telemetry()]:
                     self.gcs.send(msg)
 
     async def _status_loop(self) -> None:

@@ -16,7 +16,9 @@ DO_SET_SERVO, MANUAL_CONTROL passed on;
 ``links.gcs`` / ``links.autopilot``: ``local_address`` [host, port], ``peers`` and the link's
 `LinkCounters` (datagrams, received, bad_frames, rejected_sender, rejected_signature, sent,
 send_errors, forwarded, handler_errors, evicted_peers, expired_peers); ``daemon``: `DaemonCounters`;
-``pilot``, ``output``, ``params``: the counters of those parts; ``allocator``: the modes in
+``pilot``: the stick counters, the pilot gain in force (``gain``, ``gain_limits``), the
+daemon's buttons (``buttons``: number -> function) and their press counters;
+``output``, ``params``: the counters of those parts; ``allocator``: the modes in
 force; ``command``: the command now sent (thrust_n, pwm_us, command_norm, scale, feasible);
 ``assist``: the pilot assist mode, depth, depth and heading targets, stream requests sent.
 """
@@ -107,7 +109,7 @@ def daemon_status(daemon: Daemon) -> dict[str, Any]:
                       **daemon._announce.autopilot.as_dict(time.monotonic())},
         "links": links_status(daemon._endpoints()),
         "daemon": control.counters.as_dict(),
-        "pilot": control.pilot.counters.as_dict(),
+        "pilot": {**control.pilot.counters.as_dict(), **daemon.link.buttons.status()},
         "output": control.output.counters.as_dict(),
         "params": daemon.params.counters.as_dict(),
         "mqtt": None if daemon._mqtt is None else daemon._mqtt.counters,

@@ -28,7 +28,11 @@ pilot:
   full_stick: {X: 100.0, Y: 100.0, Z: 80.0, K: 4.0, M: 0.2, N: 15.0}
   deadzone: 0.05
   expo: 0.0
-  own_buttons: []
+  # pilot gain (ArduSub's JS_GAIN_*): a factor on the whole stick demand, stepped by buttons
+  gain: {default: 0.5, min: 0.25, max: 1.0, steps: 4}
+  # the daemon's joystick buttons (never passed on to ArduSub): ArduSub's own defaults for
+  # the modes and the gain; arm/disarm, camera, lights stay ArduSub's
+  buttons: {1: mode_manual, 2: mode_depth_hold, 3: mode_stabilize, 11: gain_up, 12: gain_down}
 
 allocation:
   feasibility: exact

@@ -17,6 +17,10 @@ SUPPLY_V          supply voltage for the thruster curve      the thrust table's 
                                                              (10..20 V for the T200 table)
 OUT_RATE_HZ       output refresh rate (the floor)            1..200 Hz
 OUT_MAX_HZ        most frames/s that new input may add up to 1..400 Hz (default 75)
+JS_GAIN_DEFAULT   pilot gain at start (ArduSub's)            0.1..1 (default 0.5)
+JS_GAIN_MIN       lowest pilot gain a button step reaches    0.1..0.8 (default 0.25)
+JS_GAIN_MAX       highest pilot gain                         0.2..1 (default 1)
+JS_GAIN_STEPS     gain steps from min to max                 1..10 (default 4)
 THRn_FMAX         thruster n upper thrust bound              1..100 N (n = 1..thrusters)
 THRn_FMIN         thruster n lower (reverse) thrust bound    -100..-1 N
 THRn_ENABLE       thruster n in the allocation               0 = removed (fault), 1 = used
@@ -46,6 +50,15 @@ from allocator import Allocator, DirectionPolicy, Distribution, Feasibility, Veh
 from service.errors import ConfigError
 from service.params.assist_params import assist_param_specs, is_assist_param
 from service.params.registry import ParamSpec, Validator
+from service.pilot.gain import (
+    GAIN_DEFAULT,
+    GAIN_MAX,
+    GAIN_MIN,
+    GAIN_PARAMS,
+    GAIN_STEPS,
+    GainLimits,
+    gain_limits_problem,
+)
 
 if TYPE_CHECKING:
     # type-only: service.config.daemon_config imports PARAM_RANGES from this module at load time
@@ -89,6 +102,11 @@ PARAM_RANGES: Mapping[str, tuple[float, float]] = MappingProxyType({
     "PILOT_EXPO": (0.0, 1.0),  # pilot.expo
     "FS_TIMEOUT": (0.1, 10.0),  # failsafe.timeout_s
     "OUT_RATE_HZ": (1.0, 200.0),  # output.rate_hz
+    # pilot.gain.*: ArduSub's own ranges (ArduSub/Parameters.cpp)
+    "JS_GAIN_DEFAULT": (0.1, 1.0),
+    "JS_GAIN_MIN": (0.1, 0.8),
+    "JS_GAIN_MAX": (0.2, 1.0),
+    "JS_GAIN_STEPS": (1.0, 10.0),
 })
 """[min, max] of each parameter with a fixed range that a daemon-config key seeds."""
 _THRUST_MIN_N = 1.0  # a bound closer to zero than 1 N leaves a thruster nothing to give
@@ -161,6 +179,7 @@ def build_specs(config: ServiceConfig, vehicle: Vehicle) -> list[ParamSpec]:
                 "Stick expo: 0 linear, 1 cubic"),
         _seeded("FS_TIMEOUT", config, "failsafe.timeout_s", config.failsafe.timeout_s,
                 "Pilot-input failsafe timeout, s"),
+        *_gain_specs(config),
         ParamSpec(
             "SUPPLY_V",
             vehicle.supply_voltage_v,
@@ -215,19 +234,33 @@ def build_specs(config: ServiceConfig, vehicle: Vehicle) -> list[ParamSpec]:
     return specs + assist_param_specs()
 
 
-def _seeded(name: str, config: ServiceConfig, key: str, value: float, text: str) -> ParamSpec:
+def _seeded(name: str, config: ServiceConfig, key: str, value: float, text: str,
+            integer: bool = False) -> ParamSpec:
     # service.config.daemon_config refuses these keys outside PARAM_RANGES; a config built in
     # code is held to the same rule here instead of being clamped
     low, high = PARAM_RANGES[name]
     if not low <= value <= high:
         raise ConfigError(config.source, key, value,
                           f"must be in [{low:g}, {high:g}] (the range of parameter {name})")
-    return ParamSpec(name, value, low, high, text)
+    return ParamSpec(name, value, low, high, text, integer=integer)
+
+
+def _gain_specs(config: ServiceConfig) -> list[ParamSpec]:
+    gain = config.pilot.gain
+    specs = [_seeded(GAIN_DEFAULT, config, "pilot.gain.default", gain.default,
+                     "Pilot gain at start, fraction of full stick"),
+             _seeded(GAIN_MIN, config, "pilot.gain.min", gain.min,
+                     "Lowest pilot gain a gain button reaches"),
+             _seeded(GAIN_MAX, config, "pilot.gain.max", gain.max,
+                     "Highest pilot gain a gain button reaches"),
+             _seeded(GAIN_STEPS, config, "pilot.gain.steps", gain.steps,
+                     "Pilot gain steps from min to max (1: always the default)", integer=True)]
+    return specs
 
 
 def effect_of(name: str) -> Effect:
     """Which part of the daemon a change of `name` touches."""
-    if name in SCALE_NAMES or name in ("PILOT_DZ", "PILOT_EXPO"):
+    if name in SCALE_NAMES or name in ("PILOT_DZ", "PILOT_EXPO") or name in GAIN_PARAMS:
         return Effect.PILOT
     if name == "FS_TIMEOUT":
         return Effect.FAILSAFE
@@ -244,6 +277,7 @@ def apply_pilot(mapper: PilotMapper, values: Mapping[str, float]) -> None:
         mapper.set_scale(dof, values[name])
     mapper.deadzone = values["PILOT_DZ"]
     mapper.expo = values["PILOT_EXPO"]
+    mapper.set_gain_limits(GainLimits.from_params(values))
 
 
 @dataclass(frozen=True)
@@ -318,6 +352,8 @@ def make_validator(vehicle: Vehicle) -> Validator:
     """
 
     def validate(name: str, value: float, proposed: Mapping[str, float]) -> str | None:
+        if name in GAIN_PARAMS:
+            return gain_limits_problem(proposed)
         if not name.endswith("_ENABLE"):
             return None
         for sub in vehicle.subsystems:

@@ -16,7 +16,8 @@ t (ext.)    > 0 roll right      +K (starboard side down)
 Each axis is normalised to [-1, 1] (x, y, r, s, t from [-1000, 1000]; z from ArduSub's 0..1000
 with 500 neutral, or the spec's -1000..1000), clamped and counted when out of range, then shaped
 by a deadzone (rescaled so full stick stays 1) and an optional expo ((1−e)·v + e·v³), then scaled
-by the per-DOF full-stick wrench and the live per-DOF scale. INT16_MAX means "axis absent" (0);
+by the per-DOF full-stick wrench, the live per-DOF scale and the pilot gain (one factor on
+every DOF, as ArduSub's joystick gain; `service.pilot.gain`). INT16_MAX means "axis absent" (0);
 s and t are read only when their bit in `enabled_extensions` is set (bit 0 = s/pitch,
 bit 1 = t/roll, MAVLink MANUAL_CONTROL).
 """
@@ -29,6 +30,7 @@ import numpy as np
 
 from mavlink_bridge.counters import Counters
 from service.config.daemon_config import PilotConfig, ZMode
+from service.pilot.gain import GainLimits, PilotGain
 
 __all__ = ["AXIS_ABSENT", "PilotCounters", "PilotMapper", "shape_axis"]
 
@@ -55,7 +57,7 @@ def shape_axis(v: float, deadzone: float, expo: float) -> float:
 
 
 class PilotMapper:
-    """Turns one MANUAL_CONTROL's axes into tau_d; tunable live (scales, deadzone, expo).
+    """Turns one MANUAL_CONTROL's axes into tau_d; tunable live (scales, deadzone, expo, gain).
 
     `wrench()` writes into one preallocated array and returns it, and the caller must copy it if
     it keeps the value past the next call; `wrench_values()` is the same as a list of floats (the
@@ -69,13 +71,25 @@ class PilotMapper:
         self.deadzone = config.deadzone
         self.expo = config.expo
         self.counters = PilotCounters()
-        self._gain: list[float] = (self.full_stick * self.scales).tolist()
+        gain = config.gain
+        self.gain = PilotGain(GainLimits(gain.default, gain.min, gain.max, gain.steps))
+        self.gain.listeners.append(lambda _: self._refresh())
+        self._gain: list[float] = []
+        self._refresh()
         self._tau = np.zeros(6)
+
+    def _refresh(self) -> None:
+        self._gain = (self.full_stick * self.scales * self.gain.value).tolist()
 
     def set_scale(self, dof: int, scale: float) -> None:
         """Set the live scale (0..1 of full stick) of DOF index `dof` (0=X .. 5=N)."""
         self.scales[dof] = scale
-        self._gain = (self.full_stick * self.scales).tolist()
+        self._refresh()
+
+    def set_gain_limits(self, limits: GainLimits) -> None:
+        """The JS_GAIN_* parameters in force (`PilotGain.configure`)."""
+        self.gain.configure(limits)
+        self._refresh()
 
     def _axis(self, raw: int, low: int, high: int, neutral: int, half: float) -> float:
         if raw == AXIS_ABSENT:

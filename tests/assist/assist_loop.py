@@ -39,6 +39,7 @@ from service.assist import (
     subsystem_of_dof,
 )
 from service.config.daemon_config import PilotConfig
+from service.config.pilot_controls import GainConfig
 from service.pilot.mapping import PilotMapper
 from simulator import SimConfig, Simulation, load_sim_config
 
@@ -91,7 +92,8 @@ class ClosedLoop:
         self.allocator = Allocator(vehicle, Feasibility.EXACT, compensate_coupling=True)
         self.owners = subsystem_of_dof(vehicle)
         self.priority = priority
-        self.mapper = PilotMapper(PilotConfig())
+        # full gain: the loops are tested against the whole stick authority (saturation)
+        self.mapper = PilotMapper(PilotConfig(gain=GainConfig(default=1.0)))
         self.estimate = VehicleEstimate(SensingConfig())
         self.assist = AssistController.for_vehicle(vehicle, gains)
         self.feedback: SaturationFeedback = NO_SATURATION

@@ -4,14 +4,13 @@ preflight, DEPTH HOLD refused without a depth source, accepted with one, dropped
 
 from __future__ import annotations
 
-import threading
 import time
 from typing import Any
 
 import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
-from tests.support.fake_autopilot import FakeArduSub
+from tests.support.fake_autopilot import FakeArduSub, SensorFeed
 from tests.support.procs import MavPeer
 
 ARMED: dict[str, Any] = {"arming": {"start_armed": True}, "output": {"rate_hz": 50.0}}
@@ -26,25 +25,6 @@ def _set_mode(gcs: MavPeer, mode: int) -> int:
     return int(ack.result)
 
 
-class _Sensors(threading.Thread):
-    """ATTITUDE and SCALED_PRESSURE2 (2 m deep) at 25 Hz from the autopilot, until stopped."""
-
-    def __init__(self, autopilot: FakeArduSub) -> None:
-        super().__init__(daemon=True)
-        self.autopilot = autopilot
-        self.depth_on = True
-        self.stop = threading.Event()
-
-    def run(self) -> None:
-        t0 = time.monotonic()
-        while not self.stop.wait(0.04):
-            ms = round((time.monotonic() - t0) * 1000)
-            self.autopilot.send(mavlink2.MAVLink_attitude_message(ms, 0.0, 0.0, 0.5, 0, 0, 0))
-            if self.depth_on:
-                self.autopilot.send(mavlink2.MAVLink_scaled_pressure2_message(
-                    ms, 1013.25 + 1000 * 9.81 * 2.0 / 100.0, 0.0, 1500))
-
-
 def test_depth_hold_needs_a_depth_source_and_drops_when_it_goes_stale(
         start: Any, gcs_for: Any, autopilot: FakeArduSub) -> None:
     daemon = start(ARMED)
@@ -57,7 +37,7 @@ def test_depth_hold_needs_a_depth_source_and_drops_when_it_goes_stale(
     refused = gcs.recv("STATUSTEXT", 2.0, lambda m: "refused" in m.text)
     assert refused is not None and "DEPTH HOLD" in refused.text
 
-    sensors = _Sensors(autopilot)
+    sensors = SensorFeed(autopilot)
     sensors.start()
     try:
         time.sleep(0.5)

@@ -114,7 +114,7 @@ def _forwarded(autopilot: Any) -> Any:
 
 def test_pilot_buttons_reach_the_autopilot_sticks_neutral(start: Any, gcs_for: Any,
                                                           autopilot: Any) -> None:
-    daemon = start({"pilot": {"own_buttons": [3, 17]}})
+    daemon = start({"pilot": {"buttons": {3: "reserved", 17: "reserved"}}})
     gcs = gcs_for(daemon)
     daemon.wait_status(lambda s: s["preflight"]["state"] == "passed")
     gcs.send(gcs.mav.manual_control_encode(1, 700, -300, 900, 250, 0b1001 | 0b10, 0b11))

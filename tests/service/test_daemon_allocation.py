@@ -124,9 +124,14 @@ def test_plain_allocate_names_its_options(capsys: pytest.CaptureFixture[str]) ->
 
 def test_sticks_with_the_pitch_and_roll_extensions(tmp_path: Path,
                                                    capsys: pytest.CaptureFixture[str]) -> None:
+    sticks = ["--sticks", "0", "0", "500", "0", "0", "1000"]
     path = _write(tmp_path, None)
-    assert main(["allocate", "--config", str(path), "--json", "--sticks",
-                 "0", "0", "500", "0", "0", "1000"]) == 0
+    assert main(["allocate", "--config", str(path), "--json", *sticks]) == 0
     doc = json.loads(capsys.readouterr().out)
-    assert doc["tau_demanded"] == [0.0, 0.0, 0.0, 4.0, 0.0, 0.0]  # full roll right: +K 4 N·m
+    # the daemon's gain at start, 0.5 (ArduSub's JS_GAIN_DEFAULT): full roll right, +K 2 N·m
+    assert doc["tau_demanded"] == [0.0, 0.0, 0.0, 2.0, 0.0, 0.0]
+    path = _write(tmp_path, {"JS_GAIN_DEFAULT": 1.0})  # tuned to full gain: the 4 N·m
+    assert main(["allocate", "--config", str(path), "--json", *sticks]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["tau_demanded"] == [0.0, 0.0, 0.0, 4.0, 0.0, 0.0]
     assert doc["tau_achieved"][3] == pytest.approx(4.0, abs=1e-9)

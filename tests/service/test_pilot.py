@@ -8,13 +8,16 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from service.config.daemon_config import PilotConfig, ZMode
+from service.config.pilot_controls import GainConfig
 from service.pilot.mapping import AXIS_ABSENT, PilotMapper, shape_axis
 
 FULL = (100.0, 90.0, 80.0, 4.0, 2.0, 15.0)
 
 
 def mapper(z_mode: ZMode = ZMode.ARDUSUB) -> PilotMapper:
-    return PilotMapper(PilotConfig(z_mode=z_mode, full_stick=FULL, deadzone=0.0, expo=0.0))
+    # gain 1: a full stick is the full-stick wrench (the gain has its own tests)
+    return PilotMapper(PilotConfig(z_mode=z_mode, full_stick=FULL, deadzone=0.0, expo=0.0,
+                                   gain=GainConfig(default=1.0)))
 
 
 def test_signs_follow_fossen_frame() -> None:

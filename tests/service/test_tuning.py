@@ -35,8 +35,9 @@ def registry(tmp_path: Path) -> ParameterRegistry:
 def test_names_fit_mavlink_and_defaults(registry: ParameterRegistry) -> None:
     names = registry.names()
     assert all(len(n) <= 16 for n in names)
-    # the allocator, scales, pilot/failsafe/output, per thruster; then the assists' mode and gains
-    assert len(names) == 4 + 6 + 6 + 3 * 6 + 1 + len(PARAM_IDS)
+    # the allocator, scales, pilot/failsafe/output, the pilot gain's four, per thruster; then
+    # the assists' mode and gains
+    assert len(names) == 4 + 6 + 6 + 4 + 3 * 6 + 1 + len(PARAM_IDS)
     assert "AS_MODE" in names and set(PARAM_IDS.values()) <= set(names)
     values = registry.snapshot()
     assert values["ALLOC_FEAS"] == 2 and values["ALLOC_DIST"] == 1
@@ -46,6 +47,9 @@ def test_names_fit_mavlink_and_defaults(registry: ParameterRegistry) -> None:
     assert values["THR1_FMIN"] == pytest.approx(-39.9)
     assert values["SUPPLY_V"] == 16.0 and values["OUT_RATE_HZ"] == 50.0
     assert values["OUT_MAX_HZ"] == 75.0
+    # ArduSub's pilot gain defaults (ArduSub/Parameters.cpp)
+    assert [values[n] for n in ("JS_GAIN_DEFAULT", "JS_GAIN_MIN", "JS_GAIN_MAX",
+                                "JS_GAIN_STEPS")] == [0.5, 0.25, 1.0, 4]
 
 
 def test_enum_codes_refuse_non_codes(registry: ParameterRegistry) -> None:
@@ -54,6 +58,16 @@ def test_enum_codes_refuse_non_codes(registry: ParameterRegistry) -> None:
     assert registry.set("ALLOC_FEAS", 0).ok
     spec = allocator_spec(registry.snapshot(), 6)
     assert spec.feasibility is Feasibility.NONE and spec.distribution is Distribution.MIN_NORM
+
+
+def test_gain_limits_keep_their_order(registry: ParameterRegistry) -> None:
+    assert registry.set("JS_GAIN_MAX", 0.6).ok
+    refused = registry.set("JS_GAIN_MAX", 0.2)  # below JS_GAIN_MIN 0.25
+    assert not refused.ok and "JS_GAIN_MIN 0.25 exceeds JS_GAIN_MAX 0.2" in str(refused.reason)
+    assert not registry.set("JS_GAIN_MIN", 0.7).ok  # above JS_GAIN_MAX 0.6
+    assert not registry.set("JS_GAIN_STEPS", 2.5).ok  # a whole number
+    assert not registry.set("JS_GAIN_STEPS", 11).ok  # ArduSub's range 1..10
+    assert registry.snapshot()["JS_GAIN_MAX"] == 0.6
 
 
 def test_validator_keeps_a_thruster_per_subsystem(registry: ParameterRegistry) -> None:

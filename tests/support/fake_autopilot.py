@@ -26,7 +26,8 @@ from pymavlink.dialects.v20 import common as mavlink2
 from service.autopilot.script import SCRIPT_VERSION
 from tests.support.procs import MavPeer
 
-__all__ = ["PASSTHROUGH_SETUP", "SCRIPT_SETUP", "SERVO_SETUP", "FakeArduSub", "script_version"]
+__all__ = ["PASSTHROUGH_SETUP", "SCRIPT_SETUP", "SERVO_SETUP", "FakeArduSub", "SensorFeed",
+           "script_version"]
 
 
 def script_version() -> float:
@@ -171,3 +172,23 @@ class FakeArduSub(MavPeer):
                 self.send(mavlink2.MAVLink_command_ack_message(
                     msg.command, self.arm_result, 0, 0, msg.get_srcSystem(),
                     msg.get_srcComponent()))
+
+
+class SensorFeed(threading.Thread):
+    """ATTITUDE and SCALED_PRESSURE2 (2 m deep) at 25 Hz from the autopilot, until `stop` is set
+    (`depth_on` False: the pressure stops, the attitude goes on); what the assists need."""
+
+    def __init__(self, autopilot: FakeArduSub) -> None:
+        super().__init__(daemon=True)
+        self.autopilot = autopilot
+        self.depth_on = True
+        self.stop = threading.Event()
+
+    def run(self) -> None:
+        t0 = time.monotonic()
+        while not self.stop.wait(0.04):
+            ms = round((time.monotonic() - t0) * 1000)
+            self.autopilot.send(mavlink2.MAVLink_attitude_message(ms, 0.0, 0.0, 0.5, 0, 0, 0))
+            if self.depth_on:
+                self.autopilot.send(mavlink2.MAVLink_scaled_pressure2_message(
+                    ms, 1013.25 + 1000 * 9.81 * 2.0 / 100.0, 0.0, 1500))

@@ -185,11 +185,13 @@ class OutputRecorder:
 
 @dataclass
 class Pilot:
-    """The real ground station: MANUAL_CONTROL at `rate_hz` from a thread, sticks settable."""
+    """The real ground station: MANUAL_CONTROL at `rate_hz` from a thread, sticks and the 32
+    buttons settable (`buttons` bit n = button n: bits 16..31 go out as ``buttons2``)."""
 
     peer: MavPeer
     rate_hz: float = 20.0
     x: int = 0
+    buttons: int = 0
     sent: int = 0
     _stop: threading.Event = field(default_factory=threading.Event)
     _thread: threading.Thread | None = None
@@ -208,7 +210,9 @@ class Pilot:
         period_s = 1.0 / self.rate_hz
         next_s = time.monotonic()
         while not self._stop.is_set():
-            self.peer.send(self.peer.mav.manual_control_encode(1, self.x, 0, 500, 0, 0))
+            buttons = self.buttons
+            self.peer.send(self.peer.mav.manual_control_encode(
+                1, self.x, 0, 500, 0, buttons & 0xFFFF, buttons >> 16 & 0xFFFF))
             self.sent += 1
             next_s += period_s
             self._stop.wait(max(0.0, next_s - time.monotonic()))

@@ -17,7 +17,8 @@ full name)::
             ...
 
 * `write_daemon_config(tmp_path, config)` writes a daemon YAML (deep-merged over
-  `BASE_CONFIG`: the shipped `config/bluerov2.yaml`, deadzone 0, failsafe 1 s) and returns it.
+  `BASE_CONFIG`: the shipped `config/bluerov2.yaml`, deadzone 0, pilot gain 1 (full stick is
+  the full-stick wrench), failsafe 1 s) and returns it.
 * `start_daemon(...)` launches ``python -m service.cli.main run --config F --gcs udpin:127.0.0.1:0
   --autopilot udpout:127.0.0.1:PORT --status-file S`` (`demo.stack.daemon_command`, the command
   line the demo's `LoopbackStack` starts too) and waits until the status file shows the bound
@@ -75,7 +76,7 @@ REPO_ROOT = Path(__file__).resolve().parents[2]
 VEHICLE_FILE = REPO_ROOT / "config" / "bluerov2.yaml"
 BASE_CONFIG: dict[str, Any] = {
     "vehicle": str(VEHICLE_FILE),
-    "pilot": {"deadzone": 0.0},
+    "pilot": {"deadzone": 0.0, "gain": {"default": 1.0}},
     "failsafe": {"timeout_s": 1.0},
     "telemetry": {"counters_log_s": 5.0},
     "log_level": "INFO",
