@@ -163,3 +163,33 @@ def test_held_while_connecting_and_refused_frames_do_nothing(start: Any, gcs_for
         assert status["pilot"]["gain"] == 0.5 and status["pilot"]["held_at_start"] == 1
         _press(pilot, GAIN_UP)  # a real press, for contrast
         assert daemon.wait_status(lambda s: s["pilot"]["presses"] == 1)["pilot"]["gain"] == 0.75
+
+
+def _param_set(gcs: MavPeer, name: str, value: float) -> tuple[float | None, list[str]]:
+    """The PARAM_VALUE answered and the gain STATUSTEXTs that came with it."""
+    gcs.drain()
+    gcs.send(gcs.mav.param_set_encode(1, 191, name.encode(), value, 9))  # REAL32
+    msgs = gcs.collect(0.6)
+    values = [m.param_value for m in msgs if m.get_type() == "PARAM_VALUE" and m.param_id == name]
+    texts = [t for t in statustexts(msgs) if t.startswith("Gain")]
+    return (values[0] if values else None), texts
+
+
+def test_gain_parameters_from_the_ground_station(start: Any, gcs_for: Any,
+                                                 autopilot: FakeArduSub, vehicle: Vehicle) -> None:
+    daemon = start(HALF_GAIN)
+    gcs = gcs_for(daemon)
+    with Pilot(gcs, x=X_STICK):
+        assert _thrust_seen(autopilot, _surge_pwm(vehicle, 0.5)), daemon.log_text()
+        # a new default is the gain asked for now
+        assert _param_set(gcs, "JS_GAIN_DEFAULT", 0.8) == (pytest.approx(0.8), ["Gain: 80%"])
+        assert _thrust_seen(autopilot, _surge_pwm(vehicle, 0.8))
+        # a lower maximum brings the gain in force down to it
+        assert _param_set(gcs, "JS_GAIN_MAX", 0.6) == (pytest.approx(0.6), ["Gain: 60%"])
+        assert _thrust_seen(autopilot, _surge_pwm(vehicle, 0.6))
+        # a minimum above the maximum is refused: the old value answered, the gain unchanged
+        assert _param_set(gcs, "JS_GAIN_MIN", 0.7) == (pytest.approx(0.25), [])
+        # REAL32 parameters: 0.6 is held as the float32 nearest to it
+        status = daemon.wait_status(lambda s: abs(s["pilot"]["gain"] - 0.6) < 1e-6)
+        assert status["pilot"]["gain_limits"] == pytest.approx(
+            {"default": 0.8, "min": 0.25, "max": 0.6, "steps": 4})
