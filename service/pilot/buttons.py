@@ -15,6 +15,8 @@ passed on to the autopilot (`owned_mask`), every other button reaches ArduSub un
   pilot: a deliberate double press takes longer);
 * the first frame of a pilot (after start, a failsafe or a change of ground station) only sets
   what is held: a button held while the link came back is not a press;
+* a frame that presses opposite functions at once (arm and disarm, gain up and down, two
+  modes) is not a pilot's: none of its presses acts (a corrupted or hostile buttons field);
 * the caller hands over accepted frames only, so the bits of a frame refused (wrong sender or
   target, too old, another pilot's) never act.
 """
@@ -39,6 +41,7 @@ __all__ = [
 
 DEBOUNCE_S = 0.1
 _ALL = 0xFFFFFFFF
+_MODE_FUNCTIONS = frozenset({"mode_manual", "mode_stabilize", "mode_depth_hold"})
 
 
 class ButtonFunction(enum.Enum):
@@ -87,6 +90,7 @@ class ButtonCounters(Counters):
     held_at_start: int = 0  # buttons already held in a pilot's first frame (not presses)
     duplicates: int = 0  # frames with the previous frame's sequence number: ignored
     bounces: int = 0  # presses within DEBOUNCE_S of the same button's last press
+    conflicts: int = 0  # frames pressing opposite functions at once: none acted on
 
 
 class ButtonEdges:
@@ -125,15 +129,27 @@ class ButtonEdges:
         self._held = bits
         if not new:
             return []
-        out: list[ButtonFunction] = []
-        for button, function in sorted(self.functions.items()):
+        pressed: list[int] = []
+        for button in sorted(self.functions):
             if not new >> button & 1:
                 continue
             last_s = self._last_press_s.get(button)
             if last_s is not None and now_s - last_s < self.debounce_s:
                 self.counters.bounces += 1
                 continue
+            pressed.append(button)
+        out = [self.functions[button] for button in pressed]
+        if len(out) > 1 and _conflicting(out):
+            self.counters.conflicts += 1
+            return []
+        for button in pressed:
             self._last_press_s[button] = now_s
-            self.counters.presses += 1
-            out.append(function)
+        self.counters.presses += len(out)
         return out
+
+
+def _conflicting(functions: list[ButtonFunction]) -> bool:
+    """Whether presses of one frame ask for opposite things."""
+    kinds = {f.value for f in functions}
+    return ({"arm", "disarm"} <= kinds or {"gain_up", "gain_down"} <= kinds
+            or len(kinds & _MODE_FUNCTIONS) > 1)

@@ -32,10 +32,23 @@ def test_a_press_acts_once_however_long_it_is_held() -> None:
 
 
 def test_buttons2_and_several_at_once_in_button_order() -> None:
-    edges = _edges()
+    edges = ButtonEdges({3: F.MODE_STABILIZE, 11: F.GAIN_UP, 20: F.ARM})
     edges.presses(PILOT, 0, 0, 0.0, first=True)
-    bits = 1 << 20 | 1 << 12 | 1 << 11 | 1 << 5  # 5 is not the daemon's
-    assert edges.presses(PILOT, 1, bits, 0.1, first=False) == [F.GAIN_UP, F.GAIN_DOWN, F.ARM]
+    bits = 1 << 20 | 1 << 11 | 1 << 5 | 1 << 3  # 5 is not the daemon's
+    assert edges.presses(PILOT, 1, bits, 0.1, first=False) == [F.MODE_STABILIZE, F.GAIN_UP,
+                                                               F.ARM]
+
+
+@pytest.mark.parametrize("pair", [(F.ARM, F.DISARM), (F.GAIN_UP, F.GAIN_DOWN),
+                                  (F.MODE_MANUAL, F.MODE_DEPTH_HOLD)])
+def test_opposite_functions_in_one_frame_do_nothing(pair: tuple[ButtonFunction, ...]) -> None:
+    edges = ButtonEdges({1: pair[0], 2: pair[1], 9: F.RESERVED})
+    edges.presses(PILOT, 0, 0, 0.0, first=True)
+    assert edges.presses(PILOT, 1, 0b1000000110, 0.1, first=False) == []  # e.g. 0xFFFF garbage
+    assert edges.counters.conflicts == 1 and edges.counters.presses == 0
+    assert edges.presses(PILOT, 2, 0b10, 0.5, first=False) == []  # still held: no press
+    assert edges.presses(PILOT, 3, 0, 0.6, first=False) == []
+    assert edges.presses(PILOT, 4, 0b10, 0.9, first=False) == [pair[0]]  # alone: a press
 
 
 def test_duplicates_and_bounces_do_not_press_again() -> None:
