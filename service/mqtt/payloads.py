@@ -95,6 +95,9 @@ class TelemetryPayload(BaseModel):
     failsafe: StrictBool
     output_mode: str
     preflight: dict[str, Any]
+    pilot: dict[str, Any] = Field(description=(
+        "stick counters, the pilot gain in force (`gain`, `gain_limits`), the daemon's buttons "
+        "and their press counters"))
     allocation: dict[str, Any] | None
 
 
