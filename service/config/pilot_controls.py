@@ -10,7 +10,6 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from types import MappingProxyType
 from typing import Annotated, Any
 
 import pydantic.dataclasses
@@ -19,7 +18,7 @@ from pydantic import AfterValidator, BeforeValidator, Field, Strict, model_valid
 from service.config.declare import SECTION, Number, seeded
 from service.config.values import Button
 from service.params.table import PARAM_RANGES
-from service.pilot.buttons import DEFAULT_BUTTONS, ButtonFunction
+from service.pilot.buttons import DEFAULT_BUTTONS, ButtonFunction, ButtonMapping
 
 __all__ = ["ButtonMap", "GainConfig"]
 
@@ -59,7 +58,7 @@ def _button_map(value: object) -> object:
 
 
 def _frozen(value: dict[int, ButtonFunction]) -> Mapping[int, ButtonFunction]:
-    return MappingProxyType(dict(sorted(value.items())))
+    return ButtonMapping(value)
 
 
 ButtonMap = Annotated[
@@ -70,5 +69,5 @@ ButtonMap = Annotated[
 
 
 def default_buttons() -> Any:
-    """The default `pilot.buttons` (a fresh copy: the field's default factory)."""
-    return MappingProxyType(dict(DEFAULT_BUTTONS))
+    """The default `pilot.buttons` (the field's default factory)."""
+    return DEFAULT_BUTTONS

@@ -24,9 +24,8 @@ passed on to the autopilot (`owned_mask`), every other button reaches ArduSub un
 from __future__ import annotations
 
 import enum
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
-from types import MappingProxyType
 
 from mavlink_bridge.counters import Counters
 
@@ -36,6 +35,7 @@ __all__ = [
     "ButtonCounters",
     "ButtonEdges",
     "ButtonFunction",
+    "ButtonMapping",
     "owned_mask",
 ]
 
@@ -57,6 +57,34 @@ class ButtonFunction(enum.Enum):
     RESERVED = "reserved"  # kept from the autopilot, no action here
 
 
+class ButtonMapping(Mapping[int, ButtonFunction]):
+    """An immutable, hashable button number -> function mapping, in button order (what a frozen
+    configuration section holds)."""
+
+    __slots__ = ("_items",)
+
+    def __init__(self, items: Mapping[int, ButtonFunction]) -> None:
+        self._items = dict(sorted(items.items()))
+
+    def __getitem__(self, button: int) -> ButtonFunction:
+        return self._items[button]
+
+    def __iter__(self) -> Iterator[int]:
+        return iter(self._items)
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def __hash__(self) -> int:
+        return hash(tuple(self._items.items()))
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Mapping) and dict(self._items) == dict(other)
+
+    def __repr__(self) -> str:
+        return f"ButtonMapping({self._items!r})"
+
+
 # ArduSub's default BTNn_FUNCTION (ArduSub/joystick.cpp default_js_buttons): 1 mode_manual,
 # 2 mode_depth_hold, 3 mode_stabilize, 4 disarm, 5 shift, 6 arm, 7 mount_center,
 # 8 input_hold_set, 9/10 camera tilt, 11 gain_inc, 12 gain_dec, 13/14 lights1.
@@ -65,7 +93,7 @@ class ButtonFunction(enum.Enum):
 # longer drives the thrusters), so a pilot's joystick does what it did on a stock BlueROV2.
 # Arm and disarm stay ArduSub's: in script mode the daemon follows the autopilot's armed bit,
 # so one press still arms both. The camera, lights, shift and input hold stay ArduSub's.
-DEFAULT_BUTTONS: Mapping[int, ButtonFunction] = MappingProxyType({
+DEFAULT_BUTTONS: Mapping[int, ButtonFunction] = ButtonMapping({
     1: ButtonFunction.MODE_MANUAL,
     2: ButtonFunction.MODE_DEPTH_HOLD,
     3: ButtonFunction.MODE_STABILIZE,

@@ -4,6 +4,7 @@ bounces, nothing from a pilot's first frame; and the button configuration."""
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import pytest
 import yaml
@@ -109,3 +110,11 @@ def test_button_configuration_is_checked(tmp_path: Path) -> None:
         _load(tmp_path, {"gain": {"max": 1.5}})
     with pytest.raises(ConfigError, match=r"pilot\.gain: min 0\.6 exceeds max 0\.5"):
         _load(tmp_path, {"gain": {"min": 0.6, "max": 0.5}})
+
+
+def test_the_configured_mapping_is_frozen_and_hashable(tmp_path: Path) -> None:
+    pilot: Any = _load(tmp_path, {"buttons": {12: "gain_down", 4: "disarm"}})
+    assert list(pilot.buttons) == [4, 12]  # in button order
+    assert hash(pilot) == hash(_load(tmp_path, {"buttons": {4: "disarm", 12: "gain_down"}}))
+    with pytest.raises(TypeError):
+        pilot.buttons[5] = F.ARM
