@@ -60,8 +60,9 @@ class AutopilotLink:
         self.preflight = Preflight(settings, target_system=self.ids[0],
                                    target_component=self.ids[1], send=self._send, report=say)
         self.preflight.listeners.append(self._on_preflight)
-        self.buttons = PilotButtons(config.pilot, control.pilot, arm=self.request_arm,
-                                    set_mode=control.assists.request, say=say)
+        self.buttons = PilotButtons(
+            config.pilot, control.pilot, arm=self.request_arm, set_mode=control.assists.request,
+            notify=lambda severity, text: control.notices.append((severity, text)))
         control.on_buttons = self.buttons.on_frame
         self.manual = ManualForwarder(config.autopilot.fallback, tuple(config.pilot.buttons))
         self._forward_manual = True

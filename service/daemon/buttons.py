@@ -7,7 +7,8 @@ gain step applies to the frame that carries it. The press edges come from
 MAVLink commands:
 
 * ``gain_up`` / ``gain_down``: `PilotGain.step`; every press and every gain change from a
-  parameter is said as STATUSTEXT ``Gain: 75%`` (INFO), as ArduSub does;
+  parameter is said as STATUSTEXT ``Gain: 75%`` (INFO), as ArduSub does, and logged (through
+  `ThrustControl.notices`: said by the output loop, never from the hot path);
 * ``arm`` / ``disarm``: the arming of MAV_CMD_COMPONENT_ARM_DISARM (`AutopilotLink.request_arm`:
   refused while preflight has not passed, passed on to the autopilot in script mode);
 * ``mode_*``: the assists' mode request of MAV_CMD_DO_SET_MODE (refused without sensing, with
@@ -20,7 +21,6 @@ status file (``pilot.gain``).
 
 from __future__ import annotations
 
-import logging
 import time
 from collections.abc import Callable
 from typing import Any
@@ -34,7 +34,6 @@ from service.pilot.mapping import PilotMapper
 
 __all__ = ["NAME_GAIN", "PilotButtons"]
 
-_log = logging.getLogger(__name__)
 NAME_GAIN = "PILOT_GAIN"
 _INFO = mavlink2.MAV_SEVERITY_INFO
 _MODES = {
@@ -43,7 +42,7 @@ _MODES = {
     ButtonFunction.MODE_DEPTH_HOLD: AssistMode.DEPTH_HOLD,
 }
 
-Say = Callable[[str, int], None]
+Notify = Callable[[int, str], None]
 
 
 class PilotButtons:
@@ -51,14 +50,14 @@ class PilotButtons:
 
     def __init__(self, config: PilotConfig, mapper: PilotMapper, *,
                  arm: Callable[[bool, str], int],
-                 set_mode: Callable[[AssistMode, float], Any], say: Say) -> None:
+                 set_mode: Callable[[AssistMode, float], Any], notify: Notify) -> None:
         """`arm(arm, why)` arms or disarms as a command would; `set_mode(mode, now_s)` asks the
-        assists for a mode; `say(text, severity)` sends a STATUSTEXT."""
+        assists for a mode; `notify(severity, text)` has a text logged and said (STATUSTEXT)."""
         self.edges = ButtonEdges(config.buttons)
         self.mapper = mapper
         self._arm = arm
         self._set_mode = set_mode
-        self._say = say
+        self._notify = notify
         self.mask = self.edges.mask
         mapper.gain.listeners.append(self._gain_changed)
 
@@ -71,7 +70,6 @@ class PilotButtons:
             self._act(function)
 
     def _act(self, function: ButtonFunction) -> None:
-        _log.info("button %s", function.value)
         if function is ButtonFunction.GAIN_UP:
             self.mapper.gain.step(+1)
         elif function is ButtonFunction.GAIN_DOWN:
@@ -84,8 +82,7 @@ class PilotButtons:
             self._set_mode(_MODES[function], time.monotonic())
 
     def _gain_changed(self, gain: float) -> None:
-        _log.info("pilot gain %.2f", gain)
-        self._say(gain_text(gain), _INFO)
+        self._notify(_INFO, gain_text(gain))
 
     def telemetry(self) -> list[Any]:
         """NAMED_VALUE_FLOAT ``PILOT_GAIN``: the gain in force (fraction of full stick)."""
