@@ -44,6 +44,7 @@ _SCRIPT_HOLD_MAX_MS = 400.0  # a longer hold is a longer run under thrust after 
 _HOLD_PERIODS = 5  # the hold must outlast this many output periods (a lost frame or two)
 _HOLD_DEFAULT_MS = 200.0
 _RC_OVERRIDE_PERIODS = 5
+_BUTTON_FUNCTION = "BTN{}_FUNCTION"
 
 
 @dataclass(frozen=True)
@@ -77,15 +78,16 @@ def fatal(findings: list[Finding]) -> list[Finding]:
 def required_parameters(settings: DaemonSettings) -> tuple[str, ...]:
     """The autopilot parameters `evaluate` looks at for these settings, in reading order."""
     outputs = tuple(f"SERVO{n}_FUNCTION" for n in settings.thruster_outputs)
+    buttons = tuple(_BUTTON_FUNCTION.format(n) for n, _ in settings.shared_buttons)
     if settings.mode is OutputMode.SCRIPT:
         script = ("SCR_ENABLE", "RVA_VER", "RVA_SYSID", "RVA_COMPID", "RVA_HOLD_MS",
                   "RVA_FALLBACK", "RVA_OUT_MASK", "RVA_PWM_MIN", "RVA_PWM_MAX")
         frame = ("FRAME_CONFIG",) if settings.frame_config is not None else ()
-        return (*script, *ap.OWN_SYSID_NAMES, *ap.GCS_SYSID_NAMES, *outputs, *frame)
+        return (*script, *ap.OWN_SYSID_NAMES, *ap.GCS_SYSID_NAMES, *outputs, *frame, *buttons)
     if settings.mode is OutputMode.RC_OVERRIDE:
-        return (*ap.GCS_SYSID_NAMES, "RC_OVERRIDE_TIME", *outputs)
+        return (*ap.GCS_SYSID_NAMES, "RC_OVERRIDE_TIME", *outputs, *buttons)
     if settings.mode is OutputMode.SERVO:
-        return outputs
+        return (*outputs, *buttons)
     return ()
 
 
@@ -114,10 +116,27 @@ def evaluate(
                             "the script output mode needs ArduSub with our Lua script")]
         return []
     if mode is OutputMode.SCRIPT:
-        return _script(settings, params)
-    if mode is OutputMode.RC_OVERRIDE:
-        return _rc_override(settings, params)
-    return _servo(settings, params)
+        found = _script(settings, params)
+    elif mode is OutputMode.RC_OVERRIDE:
+        found = _rc_override(settings, params)
+    else:
+        found = _servo(settings, params)
+    return found + _shared_buttons(settings, params)
+
+
+def _shared_buttons(s: DaemonSettings, p: Mapping[str, float | None]) -> list[Finding]:
+    # behind a router the autopilot gets the pilot's own frames: the daemon cannot clear its
+    # buttons from them, so ArduSub must not act on those buttons itself (ArduSub/joystick.cpp)
+    out: list[Finding] = []
+    for n, function in s.shared_buttons:
+        name = _BUTTON_FUNCTION.format(n)
+        value = p.get(name)
+        if value is not None and value != 0:
+            out.append(Finding(name, value, "0 (disabled)",
+                               f"button {n} is the daemon's ({function}); behind a MAVLink "
+                               "router ArduSub gets the pilot's buttons too and would act on "
+                               "it as well", fatal=False, needed_value=0.0))
+    return out
 
 
 # ---------------------------------------------------------------------- script

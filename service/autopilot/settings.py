@@ -28,6 +28,9 @@ class DaemonSettings:
     pwm_range_us: tuple[float, float] | None = None  # the PWM range our thrusters use
     frame_config: int | None = None  # the ArduSub FRAME_CONFIG of this vehicle (None: unchecked)
     gcs_system_ids: tuple[int, ...] = ()  # the pilot's ground stations (button forwarding)
+    # shared link (behind a MAVLink router, ArduSub gets the pilot's own MANUAL_CONTROL): the
+    # daemon's buttons as (number, function), which ArduSub must leave alone; () otherwise
+    shared_buttons: tuple[tuple[int, str], ...] = ()
 
     @property
     def output_period_ms(self) -> float:
@@ -72,4 +75,6 @@ def settings_from_config(
         pwm_range_us=(float(vehicle.pwm_min_us), float(vehicle.pwm_max_us)),
         frame_config=frame,
         gcs_system_ids=config.pilot.gcs_system_ids,
+        shared_buttons=(tuple((n, f.value) for n, f in config.pilot.buttons.items())
+                        if config.links.gcs == config.links.autopilot else ()),
     )

@@ -11,8 +11,10 @@ the daemon refuses do nothing.
 
 from __future__ import annotations
 
+import socket
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -20,7 +22,13 @@ import pytest
 from allocator import Vehicle
 from tests.support.fake_autopilot import FakeArduSub, SensorFeed
 from tests.support.harness import Pilot
-from tests.support.procs import MavPeer, expected_allocation, statustexts, thruster_pwm
+from tests.support.procs import (
+    MavPeer,
+    expected_allocation,
+    running_daemon,
+    statustexts,
+    thruster_pwm,
+)
 
 X_STICK = 400  # 40 % surge: 40 N at full gain, inside the attainable set at every gain
 HALF_GAIN: dict[str, Any] = {"pilot": {"gain": {"default": 0.5}},  # ArduSub's start value
@@ -193,3 +201,21 @@ def test_gain_parameters_from_the_ground_station(start: Any, gcs_for: Any,
         status = daemon.wait_status(lambda s: abs(s["pilot"]["gain"] - 0.6) < 1e-6)
         assert status["pilot"]["gain_limits"] == pytest.approx(
             {"default": 0.8, "min": 0.25, "max": 0.6, "steps": 4})
+
+
+def test_behind_a_router_ardusubs_own_functions_on_the_daemons_buttons_are_named(
+        tmp_path: Path) -> None:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        url = f"udpin:127.0.0.1:{sock.getsockname()[1]}"
+    with running_daemon(tmp_path, autopilot_port=1, config=HALF_GAIN,
+                        extra_args=["--gcs", url, "--autopilot", url]) as daemon, \
+            FakeArduSub(remote=daemon.gcs_address) as autopilot:
+        # ArduSub's defaults on the daemon's buttons 11 and 12 (gain_inc, gain_dec), 1-3 off
+        autopilot.params.update({"BTN1_FUNCTION": 0, "BTN2_FUNCTION": 0, "BTN3_FUNCTION": 0,
+                                 "BTN11_FUNCTION": 42, "BTN12_FUNCTION": 43})
+        autopilot.send(autopilot.mav.heartbeat_encode(12, 3, 0, 0, 4))
+        status = daemon.wait_status(lambda s: s["armed"])  # the findings do not stop arming
+        found = {f["parameter"]: f for f in status["preflight"]["findings"]}
+        assert set(found) == {"BTN11_FUNCTION", "BTN12_FUNCTION"}
+        assert not found["BTN11_FUNCTION"]["fatal"] and "gain_up" in found["BTN11_FUNCTION"]["text"]

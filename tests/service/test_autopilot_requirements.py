@@ -151,4 +151,30 @@ def test_settings_from_the_shipped_config() -> None:
     s = settings_from_config(config, vehicle, script_version=1.0)
     assert s.mode is OutputMode.SCRIPT
     assert s.thruster_outputs == OUTPUTS and s.frame_config == 1
+    assert s.shared_buttons == ()  # two links: the daemon clears its buttons itself
     assert evaluate(s, script_params()) == []
+
+
+def test_behind_a_router_ardusub_must_leave_the_daemons_buttons_alone(tmp_path: Path) -> None:
+    shared = settings(OutputMode.SCRIPT, shared_buttons=((1, "mode_manual"), (11, "gain_up")))
+    assert {"BTN1_FUNCTION", "BTN11_FUNCTION"} <= set(required_parameters(shared))
+    # ArduSub's defaults (ArduSub/joystick.cpp): 1 mode_manual (5), 11 gain_inc (42)
+    found = by_param(evaluate(shared, script_params(BTN1_FUNCTION=5, BTN11_FUNCTION=42)))
+    assert set(found) == {"BTN1_FUNCTION", "BTN11_FUNCTION"}
+    assert not any(f.fatal for f in found.values())  # both act: confusing, not unsafe
+    gain = found["BTN11_FUNCTION"]
+    assert gain.needed_value == 0 and "gain_up" in gain.reason
+    # disabled there, or not readable (a firmware with fewer buttons): nothing to say
+    assert evaluate(shared, script_params(BTN1_FUNCTION=0, BTN11_FUNCTION=None)) == []
+    # a link of its own: the daemon clears its buttons from what it passes on
+    separate = settings(OutputMode.SCRIPT)
+    assert not any(n.startswith("BTN") for n in required_parameters(separate))
+    assert evaluate(separate, script_params(BTN1_FUNCTION=5, BTN11_FUNCTION=42)) == []
+    # from a config: shared when both links have one URL
+    raw = (REPO / "config" / "daemon.yaml").read_text().replace(
+        "vehicle: bluerov2.yaml", f"vehicle: {REPO / 'config' / 'bluerov2.yaml'}").replace(
+        "autopilot: udpout:127.0.0.1:14555", "autopilot: udpin:0.0.0.0:14550")
+    (tmp_path / "daemon.yaml").write_text(raw)
+    config = load_service_config(tmp_path / "daemon.yaml")
+    s = settings_from_config(config, load_vehicle(config.vehicle_path))
+    assert [n for n, _ in s.shared_buttons] == [1, 2, 3, 11, 12]
