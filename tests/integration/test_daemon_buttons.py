@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import socket
 import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -114,7 +113,6 @@ def test_mode_buttons_change_the_assist_mode(start: Any, gcs_for: Any,
                                              autopilot: FakeArduSub) -> None:
     daemon = start(HALF_GAIN)
     gcs = gcs_for(daemon)
-    ours: Callable[[Any], bool] = lambda m: m.get_srcComponent() == 191  # noqa: E731
     sensors = SensorFeed(autopilot)
     sensors.start()
     try:
@@ -123,8 +121,8 @@ def test_mode_buttons_change_the_assist_mode(start: Any, gcs_for: Any,
             for button, custom_mode, label in ((3, 0, "STABILIZE"), (2, 2, "DEPTH HOLD"),
                                                (1, 19, "MANUAL")):
                 _press(pilot, 1 << button)
-                hb = gcs.recv("HEARTBEAT", 3.0, lambda m, c=custom_mode: ours(m)
-                              and m.custom_mode == c)
+                hb = gcs.recv("HEARTBEAT", 3.0, lambda m, c=custom_mode:
+                              m.get_srcComponent() == 191 and m.custom_mode == c)
                 assert hb is not None, (label, daemon.log_text())
                 daemon.wait_status(lambda s, want=label: s["assist"]["mode"] == want)
     finally:
