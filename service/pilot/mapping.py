@@ -74,12 +74,12 @@ class PilotMapper:
         gain = config.gain
         self.gain = PilotGain(GainLimits(gain.default, gain.min, gain.max, gain.steps))
         self.gain.listeners.append(lambda _: self._refresh())
-        self._gain: list[float] = []
+        self._per_dof: list[float] = []  # full stick × scale × pilot gain, per DOF
         self._refresh()
         self._tau = np.zeros(6)
 
     def _refresh(self) -> None:
-        self._gain = (self.full_stick * self.scales * self.gain.value).tolist()
+        self._per_dof = (self.full_stick * self.scales * self.gain.value).tolist()
 
     def set_scale(self, dof: int, scale: float) -> None:
         """Set the live scale (0..1 of full stick) of DOF index `dof` (0=X .. 5=N)."""
@@ -124,7 +124,7 @@ class PilotMapper:
         self, x: int, y: int, z: int, r: int, s: int = 0, t: int = 0, enabled_extensions: int = 0
     ) -> list[float]:
         """`wrench()` as a new list of six floats [X, Y, Z, K, M, N] (N, N·m)."""
-        gain = self._gain
+        gain = self._per_dof
         axis = self._axis
         if self.z_mode is ZMode.ARDUSUB:
             vz = axis(z, 0, 1000, 500, 500.0)
