@@ -6,12 +6,13 @@ Gain buttons step 50 % → 75 % → 100 % (held at the maximum), each press answ
 STATUSTEXT and the thrust scaled with it; a held button acts once; the mode buttons change the
 assist mode (our HEARTBEAT's custom_mode); arm and disarm buttons arm and disarm both; the
 daemon's buttons never reach the autopilot while every other button does; buttons of frames
-the daemon refuses do nothing.
+the daemon refuses do nothing. The JS_GAIN_* parameters apply live from the ground station;
+behind a router (one socket for both links) ArduSub's own functions on the daemon's buttons are
+named by the preflight.
 """
 
 from __future__ import annotations
 
-import socket
 import time
 from pathlib import Path
 from typing import Any
@@ -19,6 +20,7 @@ from typing import Any
 import pytest
 
 from allocator import Vehicle
+from demo.stack import free_udp_port
 from tests.support.fake_autopilot import FakeArduSub, SensorFeed
 from tests.support.harness import Pilot
 from tests.support.procs import (
@@ -203,9 +205,7 @@ def test_gain_parameters_from_the_ground_station(start: Any, gcs_for: Any,
 
 def test_behind_a_router_ardusubs_own_functions_on_the_daemons_buttons_are_named(
         tmp_path: Path) -> None:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-        sock.bind(("127.0.0.1", 0))
-        url = f"udpin:127.0.0.1:{sock.getsockname()[1]}"
+    url = f"udpin:127.0.0.1:{free_udp_port()}"
     with running_daemon(tmp_path, autopilot_port=1, config=HALF_GAIN,
                         extra_args=["--gcs", url, "--autopilot", url]) as daemon, \
             FakeArduSub(remote=daemon.gcs_address) as autopilot:
