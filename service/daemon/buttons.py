@@ -7,7 +7,7 @@ gain step applies to the frame that carries it. The press edges come from
 MAVLink commands:
 
 * ``gain_up`` / ``gain_down``: `PilotGain.step`; every press and every gain change from a
-  parameter is said as STATUSTEXT ``Gain: 75%`` (INFO), as ArduSub does, and logged (through
+  parameter is said as STATUSTEXT ``#Gain: 75%`` (INFO), as ArduSub does, and logged (through
   `ThrustControl.notices`: said by the output loop, never from the hot path);
 * ``arm`` / ``disarm``: the arming of MAV_CMD_COMPONENT_ARM_DISARM (`AutopilotLink.request_arm`:
   refused while preflight has not passed, passed on to the autopilot in script mode);

@@ -14,7 +14,9 @@ As ArduSub's joystick does it (``ArduSub/joystick.cpp`` ``init_joystick``,
 * The maximum in force is ``JS_GAIN_MAX`` constrained to [``JS_GAIN_MIN``, 1].
 
 The gain multiplies every DOF of the demanded wrench (ArduSub scales x, y, r by ``0.4·gain``
-and z by ``0.8·gain``). The pilot sees it as the STATUSTEXT ``Gain: 50%`` (`gain_text`).
+and z by ``0.8·gain``). The pilot sees it as the STATUSTEXT ``#Gain: 50%`` (`gain_text`):
+ArduSub's own wording (its ``k_gain_toggle`` text); QGroundControl reads a text that starts with
+``#`` aloud and shows it without the ``#`` (``Vehicle::_handleStatusText``).
 
 A live change of the limits keeps the gain in force, constrained to the new range; a change of
 ``JS_GAIN_DEFAULT`` sets the gain to it (the value a pilot tuning it asks for now).
@@ -93,8 +95,9 @@ def gain_limits_problem(values: Mapping[str, float]) -> str | None:
 
 
 def gain_text(gain: float) -> str:
-    """The STATUSTEXT a gain change shows, ``Gain: 75%``."""
-    return f"Gain: {gain * 100.0:.0f}%"
+    """The STATUSTEXT a gain change shows, ``#Gain: 75%`` (QGroundControl: "Gain: 75%", read
+    aloud)."""
+    return f"#Gain: {gain * 100.0:.0f}%"
 
 
 class PilotGain:

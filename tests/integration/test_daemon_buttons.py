@@ -57,7 +57,7 @@ def _thrust_seen(autopilot: FakeArduSub, want: list[int]) -> bool:
 
 
 def _gain_texts(gcs: MavPeer, seconds: float) -> list[str]:
-    return [t for t in statustexts(gcs.collect(seconds)) if t.startswith("Gain")]
+    return [t for t in statustexts(gcs.collect(seconds)) if t.startswith("#Gain")]
 
 
 def test_gain_buttons_step_the_gain_and_scale_the_thrust(start: Any, gcs_for: Any,
@@ -72,15 +72,15 @@ def test_gain_buttons_step_the_gain_and_scale_the_thrust(start: Any, gcs_for: An
         assert status["pilot"]["gain"] == 0.5 and status["pilot"]["presses"] == 0
         gcs.drain()
         _press(pilot, GAIN_UP)
-        assert _gain_texts(gcs, 0.3) == ["Gain: 75%"]
+        assert _gain_texts(gcs, 0.3) == ["#Gain: 75%"]
         assert _thrust_seen(autopilot, _surge_pwm(vehicle, 0.75))
         _press(pilot, GAIN_UP)
         _press(pilot, GAIN_UP)  # already at JS_GAIN_MAX: answered, held there
-        assert _gain_texts(gcs, 0.3) == ["Gain: 100%", "Gain: 100%"]
+        assert _gain_texts(gcs, 0.3) == ["#Gain: 100%", "#Gain: 100%"]
         assert _thrust_seen(autopilot, _surge_pwm(vehicle, 1.0))
         # held for a second (20 frames): one step down, not twenty
         _press(pilot, GAIN_DOWN, hold_s=1.0)
-        assert _gain_texts(gcs, 0.3) == ["Gain: 75%"]
+        assert _gain_texts(gcs, 0.3) == ["#Gain: 75%"]
         assert _thrust_seen(autopilot, _surge_pwm(vehicle, 0.75))
         status = daemon.wait_status(lambda s: s["pilot"]["presses"] == 4)
         assert status["pilot"]["gain"] == 0.75
@@ -179,7 +179,7 @@ def _param_set(gcs: MavPeer, name: str, value: float) -> tuple[float | None, lis
     gcs.send(gcs.mav.param_set_encode(1, 191, name.encode(), value, 9))  # REAL32
     msgs = gcs.collect(0.6)
     values = [m.param_value for m in msgs if m.get_type() == "PARAM_VALUE" and m.param_id == name]
-    texts = [t for t in statustexts(msgs) if t.startswith("Gain")]
+    texts = [t for t in statustexts(msgs) if t.startswith("#Gain")]
     return (values[0] if values else None), texts
 
 
@@ -190,10 +190,10 @@ def test_gain_parameters_from_the_ground_station(start: Any, gcs_for: Any,
     with Pilot(gcs, x=X_STICK):
         assert _thrust_seen(autopilot, _surge_pwm(vehicle, 0.5)), daemon.log_text()
         # a new default is the gain asked for now
-        assert _param_set(gcs, "JS_GAIN_DEFAULT", 0.8) == (pytest.approx(0.8), ["Gain: 80%"])
+        assert _param_set(gcs, "JS_GAIN_DEFAULT", 0.8) == (pytest.approx(0.8), ["#Gain: 80%"])
         assert _thrust_seen(autopilot, _surge_pwm(vehicle, 0.8))
         # a lower maximum brings the gain in force down to it
-        assert _param_set(gcs, "JS_GAIN_MAX", 0.6) == (pytest.approx(0.6), ["Gain: 60%"])
+        assert _param_set(gcs, "JS_GAIN_MAX", 0.6) == (pytest.approx(0.6), ["#Gain: 60%"])
         assert _thrust_seen(autopilot, _surge_pwm(vehicle, 0.6))
         # a minimum above the maximum is refused: the old value answered, the gain unchanged
         assert _param_set(gcs, "JS_GAIN_MIN", 0.7) == (pytest.approx(0.25), [])

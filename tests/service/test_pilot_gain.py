@@ -22,7 +22,8 @@ def test_defaults_are_ardusubs_and_step_by_a_quarter() -> None:
     assert [gain.step(+1) for _ in range(3)] == [0.75, 1.0, 1.0]  # clamped at JS_GAIN_MAX
     assert [gain.step(-1) for _ in range(4)] == [0.75, 0.5, 0.25, 0.25]  # at JS_GAIN_MIN
     assert heard == [0.75, 1.0, 1.0, 0.75, 0.5, 0.25, 0.25]  # every press answered
-    assert gain_text(0.75) == "Gain: 75%" and gain_text(0.25) == "Gain: 25%"
+    # ArduSub's wording; the "#" makes QGroundControl read it aloud (and not show the "#")
+    assert gain_text(0.75) == "#Gain: 75%" and gain_text(0.25) == "#Gain: 25%"
 
 
 def test_start_value_as_init_joystick() -> None:
