@@ -29,6 +29,9 @@ class DaemonSettings:
     frame_config: int | None = None  # the ArduSub FRAME_CONFIG of this vehicle (None: unchecked)
     gcs_system_ids: tuple[int, ...] = ()  # the pilot's ground stations (button forwarding)
     failsafe_holds_depth: bool = False  # failsafe.action depth_hold (FS_ACTION 1)
+    # shared link (behind a MAVLink router, ArduSub gets the pilot's own MANUAL_CONTROL): the
+    # daemon's buttons as (number, function), which ArduSub must leave alone; () otherwise
+    shared_buttons: tuple[tuple[int, str], ...] = ()
 
     @property
     def output_period_ms(self) -> float:
@@ -74,4 +77,6 @@ def settings_from_config(
         frame_config=frame,
         gcs_system_ids=config.pilot.gcs_system_ids,
         failsafe_holds_depth=config.failsafe.action is FailsafeAction.DEPTH_HOLD,
+        shared_buttons=(tuple((n, f.value) for n, f in config.pilot.buttons.items())
+                        if config.links.gcs == config.links.autopilot else ()),
     )

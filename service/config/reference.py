@@ -13,6 +13,7 @@ from pathlib import Path
 
 from allocator.declare_reference import render_reference, write_reference
 from service.config.daemon_config import DaemonFile, FullStick
+from service.config.pilot_controls import GainConfig
 from service.mqtt.config import MqttConfig
 
 __all__ = ["config_reference", "write_config_reference"]
@@ -28,7 +29,8 @@ A key that seeds a tunable parameter is bounded by that parameter's range.
 """
 
 # sections the file spells differently from the field they fill
-_NESTED: dict[tuple[str, str], type] = {("pilot", "full_stick"): FullStick}
+_NESTED: dict[tuple[str, str], type] = {("pilot", "full_stick"): FullStick,
+                                         ("pilot", "gain"): GainConfig}
 _NOT_KEYS = frozenset({("mqtt", "source")})  # filled in by the loader, refused in the file
 
 

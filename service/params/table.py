@@ -20,6 +20,10 @@ SUPPLY_V          supply voltage for the thruster curve      the thrust table's 
                                                              (10..20 V for the T200 table)
 OUT_RATE_HZ       output refresh rate (the floor)            1..200 Hz
 OUT_MAX_HZ        most frames/s that new input may add up to 1..400 Hz (default 75)
+JS_GAIN_DEFAULT   pilot gain at start (ArduSub's)            0.1..1 (default 0.5)
+JS_GAIN_MIN       lowest pilot gain a button step reaches    0.1..0.8 (default 0.25)
+JS_GAIN_MAX       highest pilot gain                         0.2..1 (default 1)
+JS_GAIN_STEPS     gain steps from min to max                 1..10 (default 4)
 THRn_FMAX         thruster n upper thrust bound              1..100 N (n = 1..thrusters)
 THRn_FMIN         thruster n lower (reverse) thrust bound    -100..-1 N
 THRn_ENABLE       thruster n in the allocation               0 = removed (fault), 1 = used
@@ -52,6 +56,15 @@ from service.params.assist_params import assist_param_specs, is_assist_param
 from service.params.failsafe_params import FS_ACTION, failsafe_action_spec
 from service.params.registry import ParamSpec, Validator
 from service.params.slew_params import SLEW_NAMES, slew_param_specs
+from service.pilot.gain import (
+    GAIN_DEFAULT,
+    GAIN_MAX,
+    GAIN_MIN,
+    GAIN_PARAMS,
+    GAIN_STEPS,
+    GainLimits,
+    gain_limits_problem,
+)
 
 if TYPE_CHECKING:
     # type-only: service.config.daemon_config imports PARAM_RANGES from this module at load time
@@ -99,6 +112,11 @@ PARAM_RANGES: Mapping[str, tuple[float, float]] = MappingProxyType({
     "FS_TIMEOUT": (0.1, 3.0),  # failsafe.timeout_s
     "FS_HOLD_S": (1.0, 600.0),  # failsafe.hold_s
     "OUT_RATE_HZ": (1.0, 200.0),  # output.rate_hz
+    # pilot.gain.*: ArduSub's own ranges (ArduSub/Parameters.cpp)
+    "JS_GAIN_DEFAULT": (0.1, 1.0),
+    "JS_GAIN_MIN": (0.1, 0.8),
+    "JS_GAIN_MAX": (0.2, 1.0),
+    "JS_GAIN_STEPS": (1.0, 10.0),
 })
 """[min, max] of each parameter with a fixed range that a daemon-config key seeds."""
 _THRUST_MIN_N = 1.0  # a bound closer to zero than 1 N leaves a thruster nothing to give
@@ -177,6 +195,7 @@ def build_specs(config: ServiceConfig, vehicle: Vehicle) -> list[ParamSpec]:
         failsafe_action_spec(config.failsafe.action),
         _seeded("FS_HOLD_S", config, "failsafe.hold_s", config.failsafe.hold_s,
                 "Failsafe depth hold: neutral after holding this long, s"),
+        *_gain_specs(config),
         ParamSpec(
             "SUPPLY_V",
             vehicle.supply_voltage_v,
@@ -241,19 +260,33 @@ def build_specs(config: ServiceConfig, vehicle: Vehicle) -> list[ParamSpec]:
     return specs + assist_param_specs()
 
 
-def _seeded(name: str, config: ServiceConfig, key: str, value: float, text: str) -> ParamSpec:
+def _seeded(name: str, config: ServiceConfig, key: str, value: float, text: str,
+            integer: bool = False) -> ParamSpec:
     # service.config.daemon_config refuses these keys outside PARAM_RANGES; a config built in
     # code is held to the same rule here instead of being clamped
     low, high = PARAM_RANGES[name]
     if not low <= value <= high:
         raise ConfigError(config.source, key, value,
                           f"must be in [{low:g}, {high:g}] (the range of parameter {name})")
-    return ParamSpec(name, value, low, high, text)
+    return ParamSpec(name, value, low, high, text, integer=integer)
+
+
+def _gain_specs(config: ServiceConfig) -> list[ParamSpec]:
+    gain = config.pilot.gain
+    specs = [_seeded(GAIN_DEFAULT, config, "pilot.gain.default", gain.default,
+                     "Pilot gain at start, fraction of full stick"),
+             _seeded(GAIN_MIN, config, "pilot.gain.min", gain.min,
+                     "Lowest pilot gain a gain button reaches"),
+             _seeded(GAIN_MAX, config, "pilot.gain.max", gain.max,
+                     "Highest pilot gain a gain button reaches"),
+             _seeded(GAIN_STEPS, config, "pilot.gain.steps", gain.steps,
+                     "Pilot gain steps from min to max (1: always the default)", integer=True)]
+    return specs
 
 
 def effect_of(name: str) -> Effect:
     """Which part of the daemon a change of `name` touches."""
-    if name in SCALE_NAMES or name in ("PILOT_DZ", "PILOT_EXPO"):
+    if name in SCALE_NAMES or name in ("PILOT_DZ", "PILOT_EXPO") or name in GAIN_PARAMS:
         return Effect.PILOT
     if name in ("FS_TIMEOUT", FS_ACTION, "FS_HOLD_S"):
         return Effect.FAILSAFE
@@ -272,6 +305,7 @@ def apply_pilot(mapper: PilotMapper, values: Mapping[str, float]) -> None:
         mapper.set_scale(dof, values[name])
     mapper.deadzone = values["PILOT_DZ"]
     mapper.expo = values["PILOT_EXPO"]
+    mapper.set_gain_limits(GainLimits.from_params(values))
 
 
 @dataclass(frozen=True)
@@ -370,6 +404,8 @@ def make_validator(vehicle: Vehicle) -> Validator:
     """
 
     def validate(name: str, value: float, proposed: Mapping[str, float]) -> str | None:
+        if name in GAIN_PARAMS:
+            return gain_limits_problem(proposed)
         if not name.endswith("_ENABLE"):
             return None
         for sub in vehicle.subsystems:
