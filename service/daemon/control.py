@@ -35,6 +35,7 @@ from service.daemon.pacing import OutputPacer
 from service.daemon.status import DaemonCounters
 from service.errors import ConfigError
 from service.params.failsafe_params import FS_ACTION, FailsafeAction
+from service.params.motor_dir import mirrored_bounds
 from service.params.registry import ParameterRegistry
 from service.params.slew_params import apply_slew
 from service.params.table import (
@@ -44,7 +45,6 @@ from service.params.table import (
     apply_pilot,
     build_allocator,
     effect_of,
-    mirrored_bounds,
     spec_values,
 )
 from service.pilot.mapping import PilotMapper

@@ -54,6 +54,7 @@ from allocator import Allocator, DirectionPolicy, Distribution, Feasibility, Veh
 from service.errors import ConfigError
 from service.params.assist_params import assist_param_specs, is_assist_param
 from service.params.failsafe_params import FS_ACTION, failsafe_action_spec
+from service.params.motor_dir import DIRECTIONS, motor_dir_name
 from service.params.registry import ParamSpec, Validator
 from service.params.slew_params import SLEW_NAMES, slew_param_specs
 from service.pilot.gain import (
@@ -86,8 +87,6 @@ __all__ = [
     "build_specs",
     "effect_of",
     "make_validator",
-    "mirrored_bounds",
-    "motor_dir_name",
     "spec_values",
 ]
 
@@ -122,7 +121,6 @@ PARAM_RANGES: Mapping[str, tuple[float, float]] = MappingProxyType({
 _THRUST_MIN_N = 1.0  # a bound closer to zero than 1 N leaves a thruster nothing to give
 _THRUST_LIMIT_N = 100.0  # above a T200's 65.9 N at 20 V (bluerov2-t200.md §1.3), room for others
 _ON_OFF = {0: "off", 1: "on"}
-_DIRECTIONS = {1: "normal", -1: "reversed"}
 # A 50 Hz pilot sets the pace alone (service.daemon.pacing); 75 leaves room for its jitter and for a
 # refresh now and then, and holds a 1,000 Hz input stream to what a serial link carries.
 OUT_MAX_HZ_DEFAULT = 75.0
@@ -254,7 +252,7 @@ def build_specs(config: ServiceConfig, vehicle: Vehicle) -> list[ParamSpec]:
                 -1,
                 1,
                 f"Thruster {i} ({thruster.name}) direction: 1 normal, -1 reversed (PWM mirrored)",
-                choices=_DIRECTIONS,
+                choices=DIRECTIONS,
             ),
         ]
     return specs + assist_param_specs()
@@ -321,20 +319,6 @@ class AllocatorSpec:
     f_min_n: tuple[float, ...]
     f_max_n: tuple[float, ...]
     reversed: tuple[bool, ...]  # MOTn_DIR = -1
-
-
-def motor_dir_name(index: int) -> str:
-    """The direction parameter of thruster ``index`` (1-based): ``MOT1_DIR``."""
-    return f"MOT{index}_DIR"
-
-
-def mirrored_bounds(values: Mapping[str, float], dir_name: str) -> dict[str, float]:
-    """The bounds of the thruster of direction parameter ``dir_name`` (``MOT3_DIR``) mirrored:
-    reversing a thruster turns its forward side (+51.4 N for a T200 at 16 V) against ``d_b``
-    and its reverse side (-39.9 N) along it, so THRn_FMAX becomes -THRn_FMIN and back."""
-    index = dir_name[3:-4]
-    f_max, f_min = values[f"THR{index}_FMAX"], values[f"THR{index}_FMIN"]
-    return {f"THR{index}_FMAX": -f_min, f"THR{index}_FMIN": -f_max}
 
 
 def allocator_spec(values: Mapping[str, float], n_thrusters: int) -> AllocatorSpec:
