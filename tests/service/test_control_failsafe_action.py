@@ -34,7 +34,8 @@ def _control(action: int, hold_s: float = 30.0) -> ThrustControl:
     config = ServiceConfig(source="<test>", vehicle_path=VEHICLE_FILE)
     registry = ParameterRegistry(build_specs(config, vehicle), None,
                                  validator=make_validator(vehicle))
-    registry.set_many({"FS_TIMEOUT": TIMEOUT_S, "FS_ACTION": action, "FS_HOLD_S": hold_s})
+    registry.set_many({"FS_TIMEOUT": TIMEOUT_S, "FS_ACTION": action, "FS_HOLD_S": hold_s,
+                       "JS_GAIN_DEFAULT": 1.0})  # full sticks: the whole full-stick wrench
     control = ThrustControl(config, vehicle, registry)
     control.arming.command(True)
     return control
