@@ -18,6 +18,8 @@ Schema (every key is required unless a default is given; unknown keys are errors
     thrusters:
       time_constant_s: 0.05
       supply_voltage_v: null        # null: the vehicle file's supply voltage
+    battery:                        # optional: a falling supply voltage (simulator/battery.py)
+      start_v, end_v, drain_s
     timing:                         # all optional
       physics_rate_hz: 200
       telemetry_rate_hz: 25
@@ -49,6 +51,7 @@ from allocator.yaml_loading import ConfigFileError, load_yaml_file
 from simulator.ardusub.params import IdNames, ardusub_param_specs
 from simulator.ardusub.rc_input import RcReceiver
 from simulator.ardusub.script import script_param_specs
+from simulator.battery import BatterySchedule, parse_battery
 from simulator.dynamics import BodyParameters
 from simulator.errors import SimConfigError
 
@@ -129,12 +132,18 @@ class SimConfig:
     timing: TimingConfig
     initial: InitialState
     autopilot: AutopilotConfig = AutopilotConfig()
+    battery: BatterySchedule | None = None  # None: constant at supply_voltage_v
 
     @property
     def supply_voltage_v(self) -> float:
-        """The voltage the thrust curve is read at (V)."""
+        """The voltage the thrust curve is read at when no battery schedule is given (V)."""
         v = self.thrusters.supply_voltage_v
         return self.vehicle.supply_voltage_v if v is None else v
+
+    @property
+    def battery_schedule(self) -> BatterySchedule:
+        """The supply voltage over the run."""
+        return self.battery or BatterySchedule.constant(self.supply_voltage_v)
 
 
 class _Reader:
@@ -284,8 +293,13 @@ def parse_sim_config(raw: object, path: str, vehicle: Vehicle | None = None) -> 
                              "pitch must be within ±80° (Euler angles are singular at ±90°)",
                              initial.attitude_deg[1])
     autopilot = _parse_autopilot(top.child("autopilot"))
+    top._seen.add("battery")
+    default_v = vehicle.supply_voltage_v if thrusters.supply_voltage_v is None else (
+        thrusters.supply_voltage_v)
+    battery = parse_battery(top.raw.get("battery"), path, default_v,
+                            vehicle.curve_table.voltage_range_v)
     top.finish()
-    return SimConfig(path, vehicle, body, thrusters, timing, initial, autopilot)
+    return SimConfig(path, vehicle, body, thrusters, timing, initial, autopilot, battery)
 
 
 def _parse_autopilot(ap: _Reader) -> AutopilotConfig:

@@ -75,8 +75,9 @@ class Simulation:
         """``outputs`` None: held commands (PX4 flavour) with ``override_timeout_s``, ``armed``."""
         self.config = config
         self.model = SixDofModel(config.body)
+        self.battery = config.battery_schedule
         self.thrusters = ThrusterBank(
-            config.vehicle, config.thrusters.time_constant_s, config.supply_voltage_v
+            config.vehicle, config.thrusters.time_constant_s, self.battery.voltage_v(0.0)
         )
         if outputs is None:
             timeout_s = config.timing.override_timeout_s if override_timeout_s is None else (
@@ -165,6 +166,8 @@ class Simulation:
                 x = self._x.copy()
                 x[7:] = 0.0
             self._x = x
+            # the battery's voltage over this step (it drains on the simulation clock)
+            self.thrusters.supply_voltage_v = self.battery.voltage_v(self.time_s)
             self.thrusters.step(esc_us, self.dt_s)
             self._steps += 1
 

@@ -2,7 +2,9 @@
 
 What ArduSub publishes for depth (``docs/assist.md`` §1): SCALED_PRESSURE2 (137) in the
 RAW_SENSORS group at 2 Hz, ``press_abs`` (hPa) of the external sensor; GLOBAL_POSITION_INT (33)
-in the POSITION group at 3 Hz, ``relative_alt`` (mm, up) = −depth. ATTITUDE (30) keeps the
+in the POSITION group at 3 Hz, ``relative_alt`` (mm, up) = −depth. The battery
+(`simulator.battery`): SYS_STATUS (1) in EXTENDED_STATUS at 2 Hz, BATTERY_STATUS (147) in EXTRA3
+at 3 Hz (ArduSub's EXT_STAT 2 and EXTRA3 3 defaults, ``docs/assist.md`` §1). ATTITUDE (30) keeps the
 simulator's own telemetry rate (every output period) unless an interval is asked for, since the
 simulator's other clients read it each period. MAV_CMD_SET_MESSAGE_INTERVAL (511): param1 the
 message id, param2 the interval in µs (0: back to the default, −1: off); as on ArduPilot the
@@ -15,6 +17,7 @@ from collections.abc import Callable
 from typing import Any
 
 from mavlink_bridge import mavlink2
+from simulator.battery import BATTERY_STATUS_ID, SYS_STATUS_ID, battery_status, sys_status
 from simulator.simulation import SimState, Simulation
 from simulator.telemetry import attitude
 
@@ -28,7 +31,8 @@ SCALED_PRESSURE2_ID = 137
 SURFACE_HPA = 1013.25
 #: None: every output period (the simulator's telemetry rate).
 DEFAULT_INTERVALS_S: dict[int, float | None] = {
-    ATTITUDE_ID: None, SCALED_PRESSURE2_ID: 0.5, GLOBAL_POSITION_INT_ID: 1.0 / 3.0}
+    ATTITUDE_ID: None, SCALED_PRESSURE2_ID: 0.5, GLOBAL_POSITION_INT_ID: 1.0 / 3.0,
+    SYS_STATUS_ID: 0.5, BATTERY_STATUS_ID: 1.0 / 3.0}
 _WATER_TEMP_CDEG = 1500
 
 
@@ -52,6 +56,10 @@ def stream_message(msg_id: int, sim: Simulation, state: SimState) -> Any:
         return attitude(state)
     if msg_id == GLOBAL_POSITION_INT_ID:
         return global_position_int(state, float(sim.ned_velocity_m_s()[2]))
+    if msg_id == SYS_STATUS_ID:
+        return sys_status(sim.thrusters.supply_voltage_v)
+    if msg_id == BATTERY_STATUS_ID:
+        return battery_status(sim.thrusters.supply_voltage_v)
     body = sim.config.body
     return scaled_pressure2(state, body.rho_kg_m3, body.g_m_s2)
 

@@ -1,7 +1,8 @@
 """The vehicle's thrusters: applied PWM → steady thrust through the T200 curve → first-order lag.
 
 Steady thrust is read from the same :class:`allocator.ThrusterCurve` the allocator inverts, at
-the configured supply voltage, so the curve's asymmetry (reverse ≈ 78 % of forward) and its
+the battery's voltage of the moment (``supply_voltage_v``, set each step by the simulation from
+`simulator.battery`), so the curve's asymmetry (reverse ≈ 78 % of forward) and its
 zero band around neutral are simulated, not assumed away. A reversed thruster is mounted the
 other way round: its curve thrust points against ``d_b``, so positive thrust along ``d_b`` comes
 from a PWM below neutral and the curve's weaker reverse side (the allocator's convention,
@@ -73,8 +74,25 @@ class ThrusterBank:
             self.vehicle.pwm_min_us,
             self.vehicle.pwm_max_us,
         )
-        thrust = self.vehicle.curve_table.thrust_from_pwm(pwm, self.supply_voltage_v)
+        thrust = self._curve_thrust_n(pwm, self.supply_voltage_v)
         return np.asarray(np.where(self._reversed, -thrust, thrust), dtype=np.float64)
+
+    def _curve_thrust_n(self, pwm_us: Vector, voltage_v: float) -> Vector:
+        """The table's thrust at any voltage inside it, blended from the two measured voltages
+        around it: what `ThrusterCurve.at_voltage` interpolates (linear in voltage, then in
+        PWM), without caching a curve per voltage of a falling battery."""
+        table = self.vehicle.curve_table
+        volts = table.voltages_v
+        i = int(np.searchsorted(volts, voltage_v, side="right")) - 1
+        if volts.size == 1 or voltage_v == volts[min(max(i, 0), volts.size - 1)]:
+            return table.thrust_from_pwm(pwm_us, voltage_v)  # a measured voltage (cached)
+        if not volts[0] <= voltage_v <= volts[-1]:
+            table.at_voltage(voltage_v)  # raises AllocatorError, naming the table's range
+        i = min(i, volts.size - 2)
+        w = (voltage_v - volts[i]) / (volts[i + 1] - volts[i])
+        lo = table.thrust_from_pwm(pwm_us, float(volts[i]))
+        hi = table.thrust_from_pwm(pwm_us, float(volts[i + 1]))
+        return np.asarray((1.0 - w) * lo + w * hi, dtype=np.float64)
 
     def step(self, pwm_us: Vector, dt_s: float) -> Vector:
         """Advance the lag by ``dt_s`` with ``pwm_us`` held; returns the new thrust (N)."""

@@ -10,7 +10,8 @@ the file (vehicle, parameter file, key file, status file) are relative to the fi
 The `mqtt:` section is delegated to `service.mqtt.config.parse_mqtt_config`.
 The vehicle file itself is loaded by the daemon with `allocator.load_vehicle`.
 A key that seeds a tunable parameter (pilot.deadzone, pilot.expo, failsafe.timeout_s,
-output.rate_hz) is bounded by that parameter's range, `service.params.table.PARAM_RANGES`.
+output.rate_hz, battery.threshold_v, battery.stale_s) is bounded by that parameter's range,
+`service.params.table.PARAM_RANGES`.
 """
 
 from __future__ import annotations
@@ -67,6 +68,7 @@ __all__ = [
     "AllocationConfig",
     "ArmingConfig",
     "AutopilotConfig",
+    "BatteryConfig",
     "DaemonFile",
     "FailsafeConfig",
     "Fallback",
@@ -183,6 +185,24 @@ class FailsafeConfig:
 
 
 @pydantic.dataclasses.dataclass(frozen=True, config=SECTION)
+class BatteryConfig:
+    """The supply voltage of the thruster curve: the battery's, from the autopilot's telemetry."""
+
+    follow: Flag = Field(default=True, description=(
+        "read the curve at the autopilot's battery voltage (false: at SUPPLY_V) (seeds "
+        "BATT_FOLLOW)"), json_schema_extra={"parameter": "BATT_FOLLOW"})
+    threshold_v: Number = seeded("BATT_THRESH", 0.2, (
+        "rebuild the allocator when the filtered voltage moves this far from the one in use, V"))
+    stale_s: Number = seeded("BATT_STALE", 5.0, (
+        "no plausible sample this long -> back to SUPPLY_V, s"))
+    filter_tau_s: Number = Field(default=2.0, ge=0.1, le=60.0, description=(
+        "time constant of the voltage's low-pass filter, s"))
+    max_jump_v: Number = Field(default=1.5, ge=0.2, le=10.0, description=(
+        "a sample this far from the filtered voltage is ignored (3 in a row that agree: a new "
+        "level), V"))
+
+
+@pydantic.dataclasses.dataclass(frozen=True, config=SECTION)
 class ArmingConfig:
     """Arming policy."""
 
@@ -238,6 +258,7 @@ class DaemonFile:
     output: OutputConfig = Field(default_factory=OutputConfig)
     autopilot: AutopilotConfig = Field(default_factory=AutopilotConfig)
     failsafe: FailsafeConfig = Field(default_factory=FailsafeConfig)
+    battery: BatteryConfig = Field(default_factory=BatteryConfig)
     arming: ArmingConfig = Field(default_factory=ArmingConfig)
     parameters: ParametersConfig = Field(default_factory=ParametersConfig)
     signing: SigningSection = Field(default_factory=SigningSection)
@@ -261,6 +282,7 @@ class ServiceConfig:
     output: OutputConfig = field(default_factory=OutputConfig)
     autopilot: AutopilotConfig = field(default_factory=AutopilotConfig)
     failsafe: FailsafeConfig = field(default_factory=FailsafeConfig)
+    battery: BatteryConfig = field(default_factory=BatteryConfig)
     arming: ArmingConfig = field(default_factory=ArmingConfig)
     parameters: ParametersConfig = field(default_factory=ParametersConfig)
     signing: SigningSection = field(default_factory=SigningSection)

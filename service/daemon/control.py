@@ -10,7 +10,8 @@ When each frame goes is `service.daemon.pacing`'s rule: new input at once within
 budget (over it: at the next slot, as the newest command), the refresh on deadlines, neutral
 always at once.
 Parameter changes apply live; those that need a new `Allocator` are built in a worker thread
-(`rebuild_loop`) and swapped in between two hot-path calls.
+(`service.daemon.rebuild`) and swapped in between two hot-path calls; so is one for a new battery
+voltage (`service.daemon.battery`: the thruster curve follows the autopilot's measurement).
 """
 
 from __future__ import annotations
@@ -21,14 +22,16 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from allocator import Allocation, AllocatorError, Vehicle
+from allocator import Allocation, Allocator, AllocatorError, Vehicle
 from mavlink_bridge import MavlinkEndpoint, mavlink2
 from service.assist import PilotSticks
 from service.config.daemon_config import OutputMode, ServiceConfig
 from service.daemon.arming import Arming
 from service.daemon.assists import DaemonAssists
+from service.daemon.battery import BATTERY_INPUTS, BatteryFollower, FollowSettings
 from service.daemon.output import MAX_OUTPUT_CHANNEL, OutputSender
 from service.daemon.pacing import OutputPacer
+from service.daemon.rebuild import rebuild_loop
 from service.daemon.status import DaemonCounters
 from service.errors import ConfigError
 from service.params.registry import ParameterRegistry
@@ -39,15 +42,16 @@ from service.params.table import (
     apply_pilot,
     build_allocator,
     effect_of,
-    spec_values,
 )
 from service.pilot.mapping import PilotMapper
 
-__all__ = ["FailsafeEvent", "ThrustControl", "default_channels"]
+__all__ = ["SENSOR_INPUTS", "FailsafeEvent", "ThrustControl", "default_channels"]
 
 _log = logging.getLogger(__name__)
 _WARNING = mavlink2.MAV_SEVERITY_WARNING
 _NOTICE = mavlink2.MAV_SEVERITY_NOTICE
+#: The autopilot's messages `ThrustControl.on_autopilot` reads (the assists', the battery's).
+SENSOR_INPUTS = frozenset(("ATTITUDE", "SCALED_PRESSURE2", "GLOBAL_POSITION_INT")) | BATTERY_INPUTS
 
 
 def default_channels(mode: OutputMode, vehicle: Vehicle) -> tuple[int, ...]:
@@ -112,7 +116,9 @@ class ThrustControl:
         values = registry.snapshot()
         self.pilot = PilotMapper(config.pilot)
         apply_pilot(self.pilot, values)
-        self.spec: AllocatorSpec = allocator_spec(values, vehicle.n_thrusters)
+        # the first allocator is at SUPPLY_V: no battery sample yet
+        self.param_spec: AllocatorSpec = allocator_spec(values, vehicle.n_thrusters)
+        self.spec: AllocatorSpec = self.param_spec  # what the allocator in force was built from
         self.allocator = build_allocator(vehicle, self.spec)
         self.neutral: Allocation = self.allocator.neutral()
         self.command: Allocation = self.neutral
@@ -126,7 +132,7 @@ class ThrustControl:
         self._resumed = False
         self._last_input_s = 0.0
         self._tau_d: list[float] = [0.0] * 6
-        self._rebuild = asyncio.Event()
+        self.rebuild_event = asyncio.Event()  # set: `service.daemon.rebuild` looks again
         self._pilot: tuple[int, int] | None = None  # (system, component) in control
         self._ignored: set[tuple[int, int]] = set()  # others heard (and said) meanwhile
         self.notices: list[tuple[int, str]] = []  # (MAV_SEVERITY, text) for the daemon to say
@@ -135,6 +141,11 @@ class ThrustControl:
         self.assists = DaemonAssists(vehicle, values,
                                      lambda sev, text: self.notices.append((sev, text)))
         self.assists.set_param = lambda name, value: _set_quietly(registry, name, value)
+        self._battery_config = config.battery
+        self.battery = BatteryFollower(
+            self._follow_settings(values), vehicle.curve_table.voltage_range_v,
+            self.spec.supply_voltage_v, self.rebuild_event.set,
+            lambda sev, text: self.notices.append((sev, text)))
         registry.subscribe(self._on_param_change)
 
     @property
@@ -257,6 +268,7 @@ class ThrustControl:
                 "compensate_coupling": spec.compensate_coupling,
                 "direction_policy": spec.direction_policy.value,
             },
+            "supply": self.battery.status(),
             "command": {
                 "thrust_n": [float(v) for v in cmd.thrust_n],
                 "pwm_us": [int(v) for v in cmd.pwm_us],
@@ -315,6 +327,29 @@ class ThrustControl:
                 due_s = failsafe_s
         return due_s
 
+    # ------------------------------------------------------------------ autopilot telemetry
+
+    def on_autopilot(self, msg: Any, rx_s: float) -> None:
+        """A sensor message of the autopilot (the assists' or the battery's), dated `rx_s`."""
+        if msg.get_type() in BATTERY_INPUTS:
+            self.battery.on_autopilot(msg, rx_s)
+        else:
+            self.assists.on_autopilot(msg, rx_s)
+
+    def stream_requests(self, target_system: int, target_component: int) -> list[Any]:
+        """MAV_CMD_SET_MESSAGE_INTERVAL for every stream the daemon reads."""
+        return [*self.assists.stream_requests(target_system, target_component),
+                self.battery.stream_request(target_system, target_component)]
+
+    def telemetry(self) -> list[Any]:
+        """The NAMED_VALUE_FLOAT of the assists and of the supply voltage."""
+        return [*self.assists.telemetry(), *self.battery.telemetry()]
+
+    def _follow_settings(self, values: dict[str, float]) -> FollowSettings:
+        cfg = self._battery_config
+        return FollowSettings(values["BATT_FOLLOW"] >= 0.5, values["BATT_THRESH"],
+                              values["BATT_STALE"], cfg.filter_tau_s, cfg.max_jump_v)
+
     # ------------------------------------------------------------------ parameters
 
     def _on_param_change(self, name: str, value: float) -> None:
@@ -325,41 +360,29 @@ class ThrustControl:
             self.timeout_s = value
         elif effect is Effect.ASSIST:
             self.assists.on_param(name, value)
+        elif effect is Effect.BATTERY:
+            self.battery.configure(self._follow_settings(self.registry.snapshot()))
         elif effect is Effect.OUTPUT_RATE:
             values = self.registry.snapshot()
             self.pacer.set_rates(values["OUT_RATE_HZ"], values["OUT_MAX_HZ"])
         else:
-            self._rebuild.set()
+            self.rebuild_event.set()
 
     async def rebuild_loop(self, say_error: Callable[[str], None]) -> None:
-        """Rebuild the Allocator after allocation parameter changes; runs forever.
+        """Rebuild the Allocator when its spec changes, forever (`service.daemon.rebuild`)."""
+        await rebuild_loop(self, say_error)
 
-        A build that fails keeps the previous allocator and puts the previous values back
-        into the registry (`say_error` tells the pilot why).
-        """
-        while True:
-            await self._rebuild.wait()
-            self._rebuild.clear()
-            spec = allocator_spec(self.registry.snapshot(), self.vehicle.n_thrusters)
-            if spec == self.spec:
-                continue
-            try:
-                new = await asyncio.to_thread(build_allocator, self.vehicle, spec)
-            except (AllocatorError, ValueError) as exc:
-                self.counters.rebuild_failures += 1
-                _log.error("allocator rebuild failed, previous settings kept: %s", exc)
-                say_error(f"Allocation change refused: {exc}")
-                old = spec_values(self.spec)
-                self.registry.set_many({k: v for k, v in old.items() if self.registry.get(k) != v})
-                continue
-            # plain attribute swaps between two hot-path calls (same thread): atomic for them
-            self.allocator, self.neutral, self.spec = new, new.neutral(), spec
-            self.counters.rebuilds += 1
-            _log.info("allocator rebuilt: %s", spec)
-            if self.arming.armed and not self.failsafe:
-                self.drive()  # the pilot's current demand, through the new allocator
-            else:
-                self.command = self.neutral
+    def install(self, new: Allocator, spec: AllocatorSpec, params: AllocatorSpec) -> None:
+        """Put a newly built allocator in force (`service.daemon.rebuild`): ``spec`` is what it
+        was built from, ``params`` the parameters' spec (the same but for the voltage)."""
+        # plain attribute swaps between two hot-path calls (same thread): atomic for them
+        self.allocator, self.neutral, self.spec = new, new.neutral(), spec
+        self.param_spec = params
+        self.counters.rebuilds += 1
+        if self.arming.armed and not self.failsafe:
+            self.drive()  # the pilot's current demand, through the new allocator
+        else:
+            self.command = self.neutral
 
 
 def _set_quietly(registry: ParameterRegistry, name: str, value: float) -> None:

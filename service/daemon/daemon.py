@@ -11,7 +11,7 @@ handled here too; a frame is never forwarded back to the peer it came from.
 Tasks (one `asyncio.TaskGroup`, named): ``output`` (refresh, failsafe, systemd watchdog),
 ``preflight`` (the autopilot check, again after each autopilot reboot),
 ``heartbeat`` (1 Hz), ``telemetry`` (≤ 10 Hz), ``status`` (status file 1 Hz, counters log),
-``rebuild`` (new Allocator off the hot path after a parameter change, swapped in atomically),
+``rebuild`` (a new Allocator off the hot path for a parameter or the battery's voltage),
 ``mqtt`` (when enabled), ``stop`` (waits for a stop signal: SIGTERM, SIGINT, SIGHUP or SIGQUIT,
 see `service.daemon.stop_signals`; the signal itself commands neutral at once).
 
@@ -38,7 +38,7 @@ from service.autopilot.link import AutopilotLink
 from service.autopilot.preflight import Preflight, PreflightState
 from service.config.daemon_config import ServiceConfig
 from service.daemon.announce import Announcer
-from service.daemon.control import FailsafeEvent, ThrustControl
+from service.daemon.control import SENSOR_INPUTS, FailsafeEvent, ThrustControl
 from service.daemon.identify import answer_identification
 from service.daemon.notify import SdNotifier
 from service.daemon.status import daemon_status, log_counters, make_mqtt_link, write_daemon_status
@@ -54,7 +54,6 @@ _log = logging.getLogger(__name__)
 _NEUTRAL_REPEATS = 3  # on the way out: UDP may drop one frame
 _GOODBYE_TIMEOUT_S = 3.0
 _PARAM_FLUSH_TIMEOUT_S = 2.0
-_ASSIST_INPUTS = frozenset(("ATTITUDE", "SCALED_PRESSURE2", "GLOBAL_POSITION_INT"))
 _SET_MODE = int(mavlink2.MAV_CMD_DO_SET_MODE)
 
 
@@ -146,8 +145,8 @@ class Daemon:
             mtype = msg.get_type()
             if mtype == "HEARTBEAT":
                 self._announce.heartbeat(time.monotonic())
-            elif mtype in _ASSIST_INPUTS:
-                self.control.assists.on_autopilot(msg, endpoint.rx_time_s)
+            elif mtype in SENSOR_INPUTS:
+                self.control.on_autopilot(msg, endpoint.rx_time_s)
                 return
             if self.link.on_message(msg, for_us):
                 self._announce.refused(msg, self.control.output.counters.ack_failures)
@@ -171,9 +170,9 @@ class Daemon:
         self.control.neutral_now()
 
     def _on_preflight(self, preflight: Preflight) -> None:
-        # the assists' streams, asked for again after every reboot (the intervals are lost)
+        # the sensor streams, asked for again after every reboot (the intervals are lost)
         if preflight.state is PreflightState.PASSED and self.autopilot is not None:
-            for msg in self.control.assists.stream_requests(*self.link.ids):
+            for msg in self.control.stream_requests(*self.link.ids):
                 self.autopilot.send(msg)
 
     def _say(self, text: str, severity: int) -> None:
@@ -219,7 +218,7 @@ class Daemon:
             if self.gcs is not None and self.gcs.peers:
                 names = subsystem_scale_names(self.vehicle)
                 for msg in [*telemetry_messages(self.control.command, names),
-                            *self.control.assists.telemetry()]:
+                            *self.control.telemetry()]:
                     self.gcs.send(msg)
 
     async def _status_loop(self) -> None:

@@ -13,13 +13,14 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictFloat, StrictInt
 
 __all__ = [
     "SCHEMAS",
     "ParamsPayload",
+    "SupplyPayload",
     "TelemetryPayload",
     "TuningRequest",
     "TuningResult",
@@ -82,6 +83,19 @@ class ParamsPayload(BaseModel):
     specs: dict[str, ParamSpecPayload]
 
 
+class SupplyPayload(BaseModel):
+    """The supply voltage the thruster curve is read at, and the battery telemetry behind it."""
+
+    model_config = ConfigDict(extra="allow", strict=True)
+    voltage_v: Value = Field(description="the voltage in use, V")
+    source: Literal["config", "telemetry", "fallback"] = Field(description=(
+        "config: SUPPLY_V (BATT_FOLLOW 0); telemetry: the autopilot's battery voltage, filtered; "
+        "fallback: SUPPLY_V, the telemetry is stale or absent"))
+    follow: StrictBool = Field(description="BATT_FOLLOW")
+    measured_v: Value | None = Field(description="the filtered measurement, V (null: none yet)")
+    measured_age_s: Value | None = Field(description="age of the last accepted sample, s")
+
+
 class TelemetryPayload(BaseModel):
     """``telemetry/allocation``: the daemon's status snapshot plus ``seq`` and ``t_unix_s``.
 
@@ -95,6 +109,7 @@ class TelemetryPayload(BaseModel):
     failsafe: StrictBool
     output_mode: str
     preflight: dict[str, Any]
+    supply: SupplyPayload
     allocation: dict[str, Any] | None
 
 

@@ -17,6 +17,9 @@ SUPPLY_V          supply voltage for the thruster curve      the thrust table's 
                                                              (10..20 V for the T200 table)
 OUT_RATE_HZ       output refresh rate (the floor)            1..200 Hz
 OUT_MAX_HZ        most frames/s that new input may add up to 1..400 Hz (default 75)
+BATT_FOLLOW       thruster curve at the battery's voltage    0 = SUPPLY_V, 1 = follow (default)
+BATT_THRESH       voltage change that rebuilds the allocator 0.1..2 V (default 0.2)
+BATT_STALE        no battery voltage this long: SUPPLY_V     1..60 s (default 5)
 THRn_FMAX         thruster n upper thrust bound              1..100 N (n = 1..thrusters)
 THRn_FMIN         thruster n lower (reverse) thrust bound    -100..-1 N
 THRn_ENABLE       thruster n in the allocation               0 = removed (fault), 1 = used
@@ -53,6 +56,7 @@ if TYPE_CHECKING:
     from service.pilot.mapping import PilotMapper
 
 __all__ = [
+    "BATTERY_PARAMS",
     "DIRECTION_CODES",
     "DISTRIBUTION_CODES",
     "FEASIBILITY_CODES",
@@ -83,12 +87,15 @@ DIRECTION_CODES: dict[int, DirectionPolicy] = {
     0: DirectionPolicy.PER_SUBSYSTEM,
     1: DirectionPolicy.WHOLE_WRENCH,
 }
+BATTERY_PARAMS = frozenset(("BATT_FOLLOW", "BATT_THRESH", "BATT_STALE"))
 SCALE_NAMES = ("SCALE_X", "SCALE_Y", "SCALE_Z", "SCALE_K", "SCALE_M", "SCALE_N")
 PARAM_RANGES: Mapping[str, tuple[float, float]] = MappingProxyType({
     "PILOT_DZ": (0.0, 0.5),  # seeded by pilot.deadzone
     "PILOT_EXPO": (0.0, 1.0),  # pilot.expo
     "FS_TIMEOUT": (0.1, 10.0),  # failsafe.timeout_s
     "OUT_RATE_HZ": (1.0, 200.0),  # output.rate_hz
+    "BATT_THRESH": (0.1, 2.0),  # battery.threshold_v
+    "BATT_STALE": (1.0, 60.0),  # battery.stale_s
 })
 """[min, max] of each parameter with a fixed range that a daemon-config key seeds."""
 _THRUST_MIN_N = 1.0  # a bound closer to zero than 1 N leaves a thruster nothing to give
@@ -107,6 +114,7 @@ class Effect(enum.Enum):
     OUTPUT_RATE = "output_rate"  # output refresh period
     ALLOCATOR = "allocator"  # needs a new Allocator
     ASSIST = "assist"  # pilot assist mode and gains: applied to the assists at once
+    BATTERY = "battery"  # battery following: the follower's settings (a rebuild if it moves)
 
 
 def _code_of(table: Mapping[int, object], member: object) -> int:
@@ -177,6 +185,13 @@ def build_specs(config: ServiceConfig, vehicle: Vehicle) -> list[ParamSpec]:
             400.0,
             "Most output frames per second with new input (more waits for the next slot), Hz",
         ),
+        ParamSpec("BATT_FOLLOW", 1 if config.battery.follow else 0, 0, 1,
+                  "Thruster curve at the autopilot's battery voltage: 0 off (SUPPLY_V), 1 on",
+                  choices=_ON_OFF),
+        _seeded("BATT_THRESH", config, "battery.threshold_v", config.battery.threshold_v,
+                "Battery voltage change that rebuilds the allocator, V"),
+        _seeded("BATT_STALE", config, "battery.stale_s", config.battery.stale_s,
+                "No battery voltage this long: back to SUPPLY_V, s"),
     ]
     for i, thruster in enumerate(vehicle.thrusters, start=1):
         f_max = float(thruster.f_max_n)
@@ -235,6 +250,8 @@ def effect_of(name: str) -> Effect:
         return Effect.ASSIST
     if name in ("OUT_RATE_HZ", "OUT_MAX_HZ"):
         return Effect.OUTPUT_RATE
+    if name in BATTERY_PARAMS:
+        return Effect.BATTERY
     return Effect.ALLOCATOR
 
 

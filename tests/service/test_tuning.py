@@ -35,8 +35,9 @@ def registry(tmp_path: Path) -> ParameterRegistry:
 def test_names_fit_mavlink_and_defaults(registry: ParameterRegistry) -> None:
     names = registry.names()
     assert all(len(n) <= 16 for n in names)
-    # the allocator, scales, pilot/failsafe/output, per thruster; then the assists' mode and gains
-    assert len(names) == 4 + 6 + 6 + 3 * 6 + 1 + len(PARAM_IDS)
+    # the allocator, scales, pilot/failsafe/output, battery, per thruster; then the assists'
+    # mode and gains
+    assert len(names) == 4 + 6 + 6 + 3 + 3 * 6 + 1 + len(PARAM_IDS)
     assert "AS_MODE" in names and set(PARAM_IDS.values()) <= set(names)
     values = registry.snapshot()
     assert values["ALLOC_FEAS"] == 2 and values["ALLOC_DIST"] == 1
@@ -46,6 +47,7 @@ def test_names_fit_mavlink_and_defaults(registry: ParameterRegistry) -> None:
     assert values["THR1_FMIN"] == pytest.approx(-39.9)
     assert values["SUPPLY_V"] == 16.0 and values["OUT_RATE_HZ"] == 50.0
     assert values["OUT_MAX_HZ"] == 75.0
+    assert (values["BATT_FOLLOW"], values["BATT_THRESH"], values["BATT_STALE"]) == (1, 0.2, 5.0)
 
 
 def test_enum_codes_refuse_non_codes(registry: ParameterRegistry) -> None:
