@@ -49,6 +49,13 @@ thrusters:
   time_constant_s: 0.05
   supply_voltage_v: null         # read the T200 curve at the vehicle file's supply voltage
 
+# A battery that drains during the run (simulator/battery.py, docs/simulator.md): the thrusters
+# produce thrust at its voltage, reported in SYS_STATUS and BATTERY_STATUS. Absent: constant.
+# battery:
+#   start_v: 16.8                # V at t = 0 (a charged 4S battery)
+#   end_v: 13.0                  # V from drain_s on
+#   drain_s: 600                 # simulation seconds, linear
+
 timing:
   physics_rate_hz: 200           # RK4 step 5 ms
   telemetry_rate_hz: 25          # ATTITUDE, LOCAL_POSITION_NED, SERVO_OUTPUT_RAW, TAU_B

@@ -17,7 +17,9 @@ DO_SET_SERVO, MANUAL_CONTROL passed on;
 `LinkCounters` (datagrams, received, bad_frames, rejected_sender, rejected_signature, sent,
 send_errors, forwarded, handler_errors, evicted_peers, expired_peers); ``daemon``: `DaemonCounters`;
 ``pilot``, ``output``, ``params``: the counters of those parts; ``allocator``: the modes in
-force; ``command``: the command now sent (thrust_n, pwm_us, command_norm, scale, feasible);
+force; ``supply``: the supply voltage in use, its source (config / telemetry / fallback), the
+filtered battery measurement and `service.daemon.battery.BatteryCounters`; ``command``: the
+command now sent (thrust_n, pwm_us, command_norm, scale, feasible);
 ``assist``: the pilot assist mode, depth, depth and heading targets, stream requests sent.
 """
 
