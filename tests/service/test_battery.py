@@ -178,3 +178,28 @@ def test_not_following_uses_supply_v_but_still_measures() -> None:
     assert t.f.status()["measured_v"] == pytest.approx(13.0)
     t.f.configure(FollowSettings(follow=True))  # BATT_FOLLOW 1, live
     assert t.wakes == 1 and t.f.due(0.0)
+
+
+def test_thruster_bounds_still_cap_the_curve_at_any_voltage() -> None:
+    import dataclasses
+    from pathlib import Path
+
+    from allocator import load_vehicle
+    from service.config.daemon_config import load_service_config
+    from service.params.registry import ParameterRegistry
+    from service.params.table import allocator_spec, build_allocator, build_specs
+
+    config = load_service_config(Path(__file__).resolve().parents[2] / "config" / "daemon.yaml")
+    vehicle = load_vehicle(config.vehicle_path)
+    registry = ParameterRegistry(build_specs(config, vehicle), None)
+    registry.set_many({"THR1_FMAX": 45.0, "THR1_FMIN": -35.0})
+    spec = allocator_spec(registry.snapshot(), vehicle.n_thrusters)
+    curve = vehicle.curve_table
+    high = build_allocator(vehicle, dataclasses.replace(spec, supply_voltage_v=16.5))
+    assert curve.thrust_range_n(16.5)[1] > 53.0  # the curve could give more ...
+    assert high.f_max_n[0] == 45.0 and high.f_min_n[0] == -35.0  # ... THR1 caps it
+    assert high.f_max_n[2] == pytest.approx(51.4)  # the vehicle file's bound
+    low = build_allocator(vehicle, dataclasses.replace(spec, supply_voltage_v=13.0))
+    f_min_13, f_max_13 = curve.thrust_range_n(13.0)
+    assert f_max_13 < 45.0 and low.f_max_n[0] == pytest.approx(f_max_13)  # the curve limits
+    assert low.f_max_n[2] == pytest.approx(f_max_13) and low.f_min_n[2] == pytest.approx(f_min_13)
