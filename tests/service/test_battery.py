@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from mavlink_bridge import mavlink2
 from service.daemon.battery import (
@@ -203,3 +205,20 @@ def test_thruster_bounds_still_cap_the_curve_at_any_voltage() -> None:
     f_min_13, f_max_13 = curve.thrust_range_n(13.0)
     assert f_max_13 < 45.0 and low.f_max_n[0] == pytest.approx(f_max_13)  # the curve limits
     assert low.f_max_n[2] == pytest.approx(f_max_13) and low.f_min_n[2] == pytest.approx(f_min_13)
+
+
+@given(st.lists(st.tuples(st.booleans(), st.integers(0, 0xFFFF), st.floats(0.0, 3.0)),
+                max_size=60))
+def test_any_sample_sequence_keeps_the_voltage_in_the_table(
+        samples: list[tuple[bool, int, float]]) -> None:
+    t = Follower(max_jump_v=1.5)
+    now_s = 0.0
+    for is_sys_status, mv, dt_s in samples:
+        now_s += dt_s
+        msg = sys_status(mv) if is_sys_status else battery_status([mv, mv])
+        t.f.on_autopilot(msg, now_s)
+        voltage_v, source = t.apply(now_s)
+        assert RANGE_V[0] <= voltage_v <= RANGE_V[1]
+        assert (source is SupplySource.TELEMETRY) == (t.f.filter.current(now_s) is not None)
+        if source is not SupplySource.TELEMETRY:
+            assert voltage_v == SUPPLY_V
