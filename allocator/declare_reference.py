@@ -101,6 +101,9 @@ def _section_of(hint: Any) -> tuple[type, str] | None:
     """(section class, title suffix) of a field typed as a section or a list of sections."""
     if isinstance(hint, type) and dataclasses.is_dataclass(hint):
         return hint, ""
+    args = [a for a in typing.get_args(hint) if a is not type(None)]
+    if type(None) in typing.get_args(hint) and len(args) == 1:  # an optional section
+        return _section_of(args[0])
     if typing.get_origin(hint) is tuple:
         inner = typing.get_args(hint)[0]
         if isinstance(inner, type) and dataclasses.is_dataclass(inner):

@@ -20,6 +20,8 @@ Schema (every key is required unless a default is given; unknown keys are errors
     thrusters:
       time_constant_s: 0.05
       supply_voltage_v: null        # null: the vehicle file's supply voltage
+    battery:                        # optional: a falling supply voltage (simulator/battery.py)
+      start_v, end_v, drain_s
     timing:                         # all optional
       physics_rate_hz: 200
       telemetry_rate_hz: 25
@@ -48,6 +50,7 @@ from allocator import AllocatorError, Vehicle, load_vehicle
 from allocator.declare import BASE_DIR, config_problem
 from allocator.errors import NO_VALUE
 from allocator.yaml_loading import ConfigFileError, load_yaml_file
+from simulator.battery import BatterySchedule, battery_schedule
 from simulator.dynamics import BodyParameters
 from simulator.errors import SimConfigError
 from simulator.sim_file import (
@@ -84,12 +87,18 @@ class SimConfig:
     timing: TimingConfig
     initial: InitialState
     autopilot: AutopilotConfig = field(default_factory=AutopilotConfig)
+    battery: BatterySchedule | None = None  # None: constant at supply_voltage_v
 
     @property
     def supply_voltage_v(self) -> float:
-        """The voltage the thrust curve is read at (V)."""
+        """The voltage the thrust curve is read at when no battery schedule is given (V)."""
         v = self.thrusters.supply_voltage_v
         return self.vehicle.supply_voltage_v if v is None else v
+
+    @property
+    def battery_schedule(self) -> BatterySchedule:
+        """The supply voltage over the run."""
+        return self.battery or BatterySchedule.constant(self.supply_voltage_v)
 
 
 def _load_vehicle(raw: dict[Any, Any], path: str) -> Vehicle:
@@ -129,8 +138,12 @@ def parse_sim_config(raw: object, path: str, vehicle: Vehicle | None = None) -> 
         raise SimConfigError(path, "initial.attitude_deg[1]",
                              "pitch must be within ±80° (Euler angles are singular at ±90°)",
                              parsed.initial.attitude_deg[1])
+    default_v = vehicle.supply_voltage_v if parsed.thrusters.supply_voltage_v is None else (
+        parsed.thrusters.supply_voltage_v)
+    battery = battery_schedule(parsed.battery, path, default_v,
+                               vehicle.curve_table.voltage_range_v)
     return SimConfig(path, vehicle, body, parsed.thrusters, parsed.timing, parsed.initial,
-                     parsed.autopilot)
+                     parsed.autopilot, battery)
 
 
 def check_rates(timing: TimingConfig, path: str, key: str) -> None:

@@ -29,6 +29,7 @@ from simulator.dynamics import BodyParameters
 __all__ = [
     "SIM_FILE",
     "AutopilotConfig",
+    "BatterySection",
     "BodySection",
     "InitialState",
     "SimFile",
@@ -112,6 +113,19 @@ class ThrusterModelConfig:
 
 
 @pydantic.dataclasses.dataclass(frozen=True, config=SECTION)
+class BatterySection:
+    """A supply voltage falling during the run (`simulator.battery`): linear from start_v to
+    end_v over drain_s of simulation time, then held; both inside the vehicle's thrust table."""
+
+    start_v: Real | None = Field(default=None, description=(
+        "V at t = 0; null: thrusters.supply_voltage_v (or the vehicle file's)"))
+    end_v: Real | None = Field(default=None, description=(
+        "V from drain_s on; null: start_v (a constant supply)"))
+    drain_s: Real = Field(default=600.0, gt=0.0,
+                          description="simulation seconds from start_v to end_v")
+
+
+@pydantic.dataclasses.dataclass(frozen=True, config=SECTION)
 class TimingConfig:
     """Integration and publication rates; the physics rate is a multiple of the telemetry rate."""
 
@@ -170,6 +184,8 @@ class SimFile:
         "the vehicle file the daemon allocates for, relative to this file"))
     body: BodySection
     thrusters: ThrusterModelConfig = Field(default_factory=ThrusterModelConfig)
+    battery: BatterySection | None = Field(default=None, description=(
+        "absent: a constant supply at thrusters.supply_voltage_v"))
     timing: TimingConfig = Field(default_factory=TimingConfig)
     initial: InitialState = Field(default_factory=InitialState)
     autopilot: AutopilotConfig = Field(default_factory=AutopilotConfig)

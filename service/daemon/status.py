@@ -19,7 +19,9 @@ send_errors, forwarded, handler_errors, evicted_peers, expired_peers); ``daemon`
 ``pilot``: the stick counters, the pilot gain in force (``gain``, ``gain_limits``), the
 daemon's buttons (``buttons``: number -> function) and their press counters;
 ``output``, ``params``: the counters of those parts; ``allocator``: the modes in
-force (thrusters enabled and reversed); ``command``: the command now sent (thrust_n, pwm_us,
+force (thrusters enabled and reversed); ``supply``: the supply voltage in use, its source
+(config / telemetry / fallback), the filtered battery measurement and
+`service.daemon.battery.BatteryCounters`; ``command``: the command now sent (thrust_n, pwm_us,
 command_norm, scale, feasible); ``failsafe_action``: FS_ACTION's action, whether it holds depth
 now, FS_HOLD_S;
 ``assist``: the pilot assist mode, depth, depth and heading targets, stream requests sent.
@@ -122,8 +124,9 @@ def daemon_status(daemon: Daemon) -> dict[str, Any]:
 
 
 def control_status(control: ThrustControl) -> dict[str, Any]:
-    """The ``allocator`` (modes in force), ``command`` (now sent) and ``failsafe_action`` (what
-    the failsafe does, whether it holds depth now) fields."""
+    """The ``allocator`` (modes in force), ``supply`` (the voltage in use and its source),
+    ``command`` (now sent) and ``failsafe_action`` (what the failsafe does, whether it holds
+    depth now) fields."""
     cmd, spec = control.command, control.spec
     return {
         "allocator": {
@@ -135,6 +138,7 @@ def control_status(control: ThrustControl) -> dict[str, Any]:
             "compensate_coupling": spec.compensate_coupling,
             "direction_policy": spec.direction_policy.value,
         },
+        "supply": control.battery.status(),
         "command": {
             "thrust_n": [float(v) for v in cmd.thrust_n],
             "pwm_us": [int(v) for v in cmd.pwm_us],

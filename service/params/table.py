@@ -24,6 +24,9 @@ JS_GAIN_DEFAULT   pilot gain at start (ArduSub's)            0.1..1 (default 0.5
 JS_GAIN_MIN       lowest pilot gain a button step reaches    0.1..0.8 (default 0.25)
 JS_GAIN_MAX       highest pilot gain                         0.2..1 (default 1)
 JS_GAIN_STEPS     gain steps from min to max                 1..10 (default 4)
+BATT_FOLLOW       thruster curve at the battery's voltage    0 = SUPPLY_V, 1 = follow (default)
+BATT_THRESH       voltage change that rebuilds the allocator 0.1..2 V (default 0.2)
+BATT_STALE        no battery voltage this long: SUPPLY_V     1..60 s (default 5)
 THRn_FMAX         thruster n upper thrust bound              1..100 N (n = 1..thrusters)
 THRn_FMIN         thruster n lower (reverse) thrust bound    -100..-1 N
 THRn_ENABLE       thruster n in the allocation               0 = removed (fault), 1 = used
@@ -73,6 +76,7 @@ if TYPE_CHECKING:
     from service.pilot.mapping import PilotMapper
 
 __all__ = [
+    "BATTERY_PARAMS",
     "DIRECTION_CODES",
     "DISTRIBUTION_CODES",
     "FEASIBILITY_CODES",
@@ -103,6 +107,7 @@ DIRECTION_CODES: dict[int, DirectionPolicy] = {
     0: DirectionPolicy.PER_SUBSYSTEM,
     1: DirectionPolicy.WHOLE_WRENCH,
 }
+BATTERY_PARAMS = frozenset(("BATT_FOLLOW", "BATT_THRESH", "BATT_STALE"))
 SCALE_NAMES = ("SCALE_X", "SCALE_Y", "SCALE_Z", "SCALE_K", "SCALE_M", "SCALE_N")
 PARAM_RANGES: Mapping[str, tuple[float, float]] = MappingProxyType({
     "PILOT_DZ": (0.0, 0.5),  # seeded by pilot.deadzone
@@ -116,6 +121,8 @@ PARAM_RANGES: Mapping[str, tuple[float, float]] = MappingProxyType({
     "JS_GAIN_MIN": (0.1, 0.8),
     "JS_GAIN_MAX": (0.2, 1.0),
     "JS_GAIN_STEPS": (1.0, 10.0),
+    "BATT_THRESH": (0.1, 2.0),  # battery.threshold_v
+    "BATT_STALE": (1.0, 60.0),  # battery.stale_s
 })
 """[min, max] of each parameter with a fixed range that a daemon-config key seeds."""
 _THRUST_MIN_N = 1.0  # a bound closer to zero than 1 N leaves a thruster nothing to give
@@ -135,6 +142,7 @@ class Effect(enum.Enum):
     OUTPUT_RATE = "output_rate"  # output refresh period
     ALLOCATOR = "allocator"  # needs a new Allocator
     ASSIST = "assist"  # pilot assist mode and gains: applied to the assists at once
+    BATTERY = "battery"  # battery following: the follower's settings (a rebuild if it moves)
 
 
 def _code_of(table: Mapping[int, object], member: object) -> int:
@@ -210,6 +218,13 @@ def build_specs(config: ServiceConfig, vehicle: Vehicle) -> list[ParamSpec]:
             400.0,
             "Most output frames per second with new input (more waits for the next slot), Hz",
         ),
+        ParamSpec("BATT_FOLLOW", 1 if config.battery.follow else 0, 0, 1,
+                  "Thruster curve at the autopilot's battery voltage: 0 off (SUPPLY_V), 1 on",
+                  choices=_ON_OFF),
+        _seeded("BATT_THRESH", config, "battery.threshold_v", config.battery.threshold_v,
+                "Battery voltage change that rebuilds the allocator, V"),
+        _seeded("BATT_STALE", config, "battery.stale_s", config.battery.stale_s,
+                "No battery voltage this long: back to SUPPLY_V, s"),
     ]
     for i, thruster in enumerate(vehicle.thrusters, start=1):
         f_max = float(thruster.f_max_n)
@@ -294,6 +309,8 @@ def effect_of(name: str) -> Effect:
         return Effect.ASSIST
     if name in ("OUT_RATE_HZ", "OUT_MAX_HZ"):
         return Effect.OUTPUT_RATE
+    if name in BATTERY_PARAMS:
+        return Effect.BATTERY
     return Effect.ALLOCATOR
 
 

@@ -139,9 +139,9 @@ def test_motor_direction_mirrors_the_bounds_and_a_refused_rebuild_puts_both_back
     assert registry.set("MOT2_DIR", 1).ok
     assert (registry.get("THR2_FMAX"), registry.get("THR2_FMIN")) == pytest.approx((51.4, -39.9))
     # restoring after a refused rebuild puts the values back as they were, unmirrored
-    control._restoring = True
+    control.restoring = True
     registry.set_many({"MOT2_DIR": -1, "THR2_FMAX": 51.4, "THR2_FMIN": -39.9})
-    control._restoring = False
+    control.restoring = False
     assert (registry.get("THR2_FMAX"), registry.get("THR2_FMIN")) == pytest.approx((51.4, -39.9))
 
 

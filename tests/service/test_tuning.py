@@ -36,9 +36,9 @@ def registry(tmp_path: Path) -> ParameterRegistry:
 def test_names_fit_mavlink_and_defaults(registry: ParameterRegistry) -> None:
     names = registry.names()
     assert all(len(n) <= 16 for n in names)
-    # the allocator, scales, slew limits, pilot/failsafe/output, the pilot gain's four, per
-    # thruster; then the assists' mode and gains
-    assert len(names) == 4 + 6 + 6 + 8 + 4 + 4 * 6 + 1 + len(PARAM_IDS)
+    # the allocator, scales, slew limits, pilot/failsafe/output, the pilot gain's four, battery,
+    # per thruster; then the assists' mode and gains
+    assert len(names) == 4 + 6 + 6 + 8 + 4 + 3 + 4 * 6 + 1 + len(PARAM_IDS)
     assert "AS_MODE" in names and set(PARAM_IDS.values()) <= set(names)
     values = registry.snapshot()
     assert values["ALLOC_FEAS"] == 2 and values["ALLOC_DIST"] == 1
@@ -54,6 +54,8 @@ def test_names_fit_mavlink_and_defaults(registry: ParameterRegistry) -> None:
     # ArduSub's pilot gain defaults (ArduSub/Parameters.cpp)
     assert [values[n] for n in ("JS_GAIN_DEFAULT", "JS_GAIN_MIN", "JS_GAIN_MAX",
                                 "JS_GAIN_STEPS")] == [0.5, 0.25, 1.0, 4]
+    assert (values["BATT_FOLLOW"], values["BATT_THRESH"], values["BATT_STALE"]) == (1, 0.2, 5.0)
+
 
 
 def test_motor_direction_codes_and_the_spec(registry: ParameterRegistry) -> None:
