@@ -257,7 +257,8 @@ class ThrustControl:
         return not self.failsafe and now_s - self._last_input_s > self.timeout_s
 
     def status(self) -> dict[str, Any]:
-        """The status file's ``allocator`` (modes in force) and ``command`` (now sent) fields."""
+        """The status file's ``allocator`` (modes in force), ``supply`` (the voltage of the curve)
+        and ``command`` (now sent) fields."""
         cmd, spec = self.command, self.spec
         return {
             "allocator": {
