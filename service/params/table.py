@@ -13,12 +13,12 @@ SCALE_X..SCALE_N  per-DOF fraction of the full-stick wrench  0..1 (X Y Z K M N)
 PILOT_DZ          stick deadzone                             0..0.5 of full stick
 PILOT_EXPO        stick expo                                 0 (linear)..1 (cubic)
 FS_TIMEOUT        pilot-input failsafe timeout               0.1..10 s
-SUPPLY_V          supply voltage for the thruster curve      the thrust table's range, V
+SUPPLY_V          thruster curve voltage without telemetry   the thrust table's range, V
                                                              (10..20 V for the T200 table)
 OUT_RATE_HZ       output refresh rate (the floor)            1..200 Hz
 OUT_MAX_HZ        most frames/s that new input may add up to 1..400 Hz (default 75)
 BATT_FOLLOW       thruster curve at the battery's voltage    0 = SUPPLY_V, 1 = follow (default)
-BATT_THRESH       voltage change that rebuilds the allocator 0.1..2 V (default 0.2)
+BATT_THRESH       voltage move that rebuilds the allocator   0.1..2 V (default 0.2)
 BATT_STALE        no battery voltage this long: SUPPLY_V     1..60 s (default 5)
 THRn_FMAX         thruster n upper thrust bound              1..100 N (n = 1..thrusters)
 THRn_FMIN         thruster n lower (reverse) thrust bound    -100..-1 N
@@ -174,7 +174,7 @@ def build_specs(config: ServiceConfig, vehicle: Vehicle) -> list[ParamSpec]:
             vehicle.supply_voltage_v,
             v_low,
             v_high,
-            "Supply voltage for the thruster curve, V",
+            "Supply voltage for the thruster curve without battery telemetry (BATT_FOLLOW), V",
         ),
         _seeded("OUT_RATE_HZ", config, "output.rate_hz", config.output.rate_hz,
                 "Output refresh rate, Hz"),
