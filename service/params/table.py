@@ -16,7 +16,7 @@ FS_TIMEOUT        pilot-input failsafe timeout               0.1..3 s (ArduSub's
 FS_ACTION         what the failsafe does                     0 = neutral, 1 = hold depth
 FS_HOLD_S         hold depth: neutral after this long        1..600 s
 SLEW_X..SLEW_N    per-DOF slew limit of the demand           0 (off)..50 full stick per second
-SUPPLY_V          supply voltage for the thruster curve      the thrust table's range, V
+SUPPLY_V          thruster curve voltage without telemetry   the thrust table's range, V
                                                              (10..20 V for the T200 table)
 OUT_RATE_HZ       output refresh rate (the floor)            1..200 Hz
 OUT_MAX_HZ        most frames/s that new input may add up to 1..400 Hz (default 75)
@@ -25,7 +25,7 @@ JS_GAIN_MIN       lowest pilot gain a button step reaches    0.1..0.8 (default 0
 JS_GAIN_MAX       highest pilot gain                         0.2..1 (default 1)
 JS_GAIN_STEPS     gain steps from min to max                 1..10 (default 4)
 BATT_FOLLOW       thruster curve at the battery's voltage    0 = SUPPLY_V, 1 = follow (default)
-BATT_THRESH       voltage change that rebuilds the allocator 0.1..2 V (default 0.2)
+BATT_THRESH       voltage move that rebuilds the allocator   0.1..2 V (default 0.2)
 BATT_STALE        no battery voltage this long: SUPPLY_V     1..60 s (default 5)
 THRn_FMAX         thruster n upper thrust bound              1..100 N (n = 1..thrusters)
 THRn_FMIN         thruster n lower (reverse) thrust bound    -100..-1 N
@@ -207,7 +207,7 @@ def build_specs(config: ServiceConfig, vehicle: Vehicle) -> list[ParamSpec]:
             vehicle.supply_voltage_v,
             v_low,
             v_high,
-            "Supply voltage for the thruster curve, V",
+            "Supply voltage for the thruster curve without battery telemetry (BATT_FOLLOW), V",
         ),
         _seeded("OUT_RATE_HZ", config, "output.rate_hz", config.output.rate_hz,
                 "Output refresh rate, Hz"),
