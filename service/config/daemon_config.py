@@ -11,7 +11,7 @@ The `mqtt:` section is delegated to `service.mqtt.config.parse_mqtt_config`.
 The vehicle file itself is loaded by the daemon with `allocator.load_vehicle`.
 A key that seeds a tunable parameter (pilot.deadzone, pilot.expo, pilot.gain.*,
 failsafe.timeout_s, failsafe.hold_s, output.rate_hz, battery.threshold_v, battery.stale_s) is
-bounded by that parameter's range, `service.params.table.PARAM_RANGES`.
+bounded by that parameter's range, `service.params.ranges.PARAM_RANGES`.
 """
 
 from __future__ import annotations

@@ -25,7 +25,7 @@ from allocator.declare import (
 )
 from allocator.errors import NO_VALUE
 from service.errors import ConfigError
-from service.params.table import PARAM_RANGES
+from service.params.ranges import PARAM_RANGES
 
 __all__ = [
     "BASE_DIR",

@@ -17,7 +17,7 @@ from pydantic import AfterValidator, BeforeValidator, Field, Strict, model_valid
 
 from service.config.declare import SECTION, Number, seeded
 from service.config.values import Button
-from service.params.table import PARAM_RANGES
+from service.params.ranges import PARAM_RANGES
 from service.pilot.buttons import DEFAULT_BUTTONS, ButtonFunction, ButtonMapping
 
 __all__ = ["ButtonMap", "GainConfig"]

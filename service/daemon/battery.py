@@ -33,7 +33,7 @@ import enum
 import logging
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -121,6 +121,13 @@ class FollowSettings:
     stale_s: float = 5.0
     filter_tau_s: float = 2.0
     max_jump_v: float = 1.5
+
+    @classmethod
+    def of(cls, values: Mapping[str, float], filter_tau_s: float,
+           max_jump_v: float) -> FollowSettings:
+        """From the parameters in force (``BATT_*``) and the section's fixed keys."""
+        return cls(values["BATT_FOLLOW"] >= 0.5, values["BATT_THRESH"], values["BATT_STALE"],
+                   filter_tau_s, max_jump_v)
 
 
 class VoltageFilter:

@@ -24,7 +24,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from allocator import Allocation, Allocator, AllocatorError, Vehicle
+from allocator import Allocation, AllocatorError, Vehicle
 from mavlink_bridge import MavlinkEndpoint, mavlink2
 from service.assist import PilotSticks
 from service.config.daemon_config import OutputMode, ServiceConfig
@@ -34,7 +34,6 @@ from service.daemon.battery import BATTERY_INPUTS, BatteryFollower, FollowSettin
 from service.daemon.failsafe import FailsafeHold
 from service.daemon.output import MAX_OUTPUT_CHANNEL, OutputSender
 from service.daemon.pacing import OutputPacer
-from service.daemon.rebuild import rebuild_loop
 from service.daemon.status import DaemonCounters
 from service.errors import ConfigError
 from service.params.failsafe_params import FS_ACTION, FailsafeAction
@@ -359,9 +358,8 @@ class ThrustControl:
         return [*self.assists.telemetry(), *self.battery.telemetry()]
 
     def _follow_settings(self, values: dict[str, float]) -> FollowSettings:
-        cfg = self._battery_config
-        return FollowSettings(values["BATT_FOLLOW"] >= 0.5, values["BATT_THRESH"],
-                              values["BATT_STALE"], cfg.filter_tau_s, cfg.max_jump_v)
+        return FollowSettings.of(values, self._battery_config.filter_tau_s,
+                                 self._battery_config.max_jump_v)
 
     # ------------------------------------------------------------------ parameters
 
@@ -388,22 +386,6 @@ class ThrustControl:
                 # the thruster's own forward and reverse limits now push the other way along d_b
                 self.registry.set_many(mirrored_bounds(self.registry.snapshot(), name))
             self.rebuild_event.set()
-
-    async def rebuild_loop(self, say_error: Callable[[str], None]) -> None:
-        """Rebuild the Allocator when its spec changes, forever (`service.daemon.rebuild`)."""
-        await rebuild_loop(self, say_error)
-
-    def install(self, new: Allocator, spec: AllocatorSpec, params: AllocatorSpec) -> None:
-        """Put a newly built allocator in force (`service.daemon.rebuild`): ``spec`` is what it
-        was built from, ``params`` the parameters' spec (the same but for the voltage)."""
-        # plain attribute swaps between two hot-path calls (same thread): atomic for them
-        self.allocator, self.neutral, self.spec = new, new.neutral(), spec
-        self.param_spec = params
-        self.counters.rebuilds += 1
-        if self.arming.armed and not self.failsafe:
-            self.drive()  # the pilot's current demand, through the new allocator
-        else:
-            self.command = self.neutral
 
 
 def _set_quietly(registry: ParameterRegistry, name: str, value: float) -> None:

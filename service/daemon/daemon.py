@@ -9,11 +9,11 @@ commands (gated by the autopilot preflight), parameters and forwarding between t
 handled here too; a frame is never forwarded back to the peer it came from.
 
 Tasks (one `asyncio.TaskGroup`, named): ``output`` (refresh, failsafe, systemd watchdog),
-``preflight`` (the autopilot check, again after each autopilot reboot),
-``heartbeat`` (1 Hz), ``telemetry`` (≤ 10 Hz), ``status`` (status file 1 Hz, counters log),
-``rebuild`` (a new Allocator off the hot path for a parameter or the battery's voltage),
-``mqtt`` (when enabled), ``stop`` (waits for a stop signal: SIGTERM, SIGINT, SIGHUP or SIGQUIT,
-see `service.daemon.stop_signals`; the signal itself commands neutral at once).
+``preflight`` (the autopilot check, again after each autopilot reboot), ``heartbeat`` (1 Hz),
+``telemetry`` (≤ 10 Hz), ``status`` (status file 1 Hz, counters log), ``rebuild`` (a new
+Allocator off the hot path for a parameter or the battery's voltage), ``mqtt`` (when enabled),
+``stop`` (waits for a stop signal: SIGTERM, SIGINT, SIGHUP or SIGQUIT, see
+`service.daemon.stop_signals`; the signal itself commands neutral at once).
 
 Shutdown order, on every exit path: stop taking input → command neutral → say goodbye
 (systemd STOPPING=1, STATUSTEXT, MQTT goodbye as its task ends) → close transports. A crash of
@@ -42,6 +42,7 @@ from service.daemon.control import FailsafeEvent, ThrustControl
 from service.daemon.identify import answer_identification
 from service.daemon.notify import SdNotifier
 from service.daemon.position_target import POSITION_TARGETS
+from service.daemon.rebuild import rebuild_loop
 from service.daemon.status import daemon_status, log_counters, make_mqtt_link, write_daemon_status
 from service.daemon.stop_signals import StopSignals
 from service.daemon.telemetry import heartbeat_message, subsystem_scale_names, telemetry_messages
@@ -106,8 +107,7 @@ class Daemon:
         self._mqtt_stop = asyncio.Event()
         self._mqtt = make_mqtt_link(self)  # raises ConfigError (password, TLS) before start
         self._mqtt_task: asyncio.Task[None] | None = None
-        # start-up conditions the pilot must hear of: logged at start, in the status file,
-        # and sent as STATUSTEXT once a ground station is there to read it
+        # start-up conditions for the pilot: logged, in the status file, STATUSTEXT once heard
         self.warnings: list[str] = [w for w in (registry.load_warning,) if w is not None]
         self._warnings_unsaid = bool(self.warnings)
 
@@ -302,8 +302,8 @@ class Daemon:
             "heartbeat": self._heartbeat_loop,
             "telemetry": self._telemetry_loop,
             "status": self._status_loop,
-            "rebuild": lambda: self.control.rebuild_loop(
-                lambda text: self._say(text, mavlink2.MAV_SEVERITY_ERROR)),
+            "rebuild": lambda: rebuild_loop(
+                self.control, lambda text: self._say(text, mavlink2.MAV_SEVERITY_ERROR)),
             "stop": self._stop_waiter,
         }
         if self._mqtt is not None:

@@ -19,8 +19,8 @@ import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
-from allocator import AllocatorError
-from service.params.table import allocator_spec, build_allocator, spec_values
+from allocator import Allocator, AllocatorError
+from service.params.table import AllocatorSpec, allocator_spec, build_allocator, spec_values
 
 if TYPE_CHECKING:
     from service.daemon.control import ThrustControl
@@ -61,6 +61,20 @@ async def rebuild_loop(control: ThrustControl, say_error: Callable[[str], None])
             finally:
                 control.restoring = False
             continue
-        control.install(new, spec, params)
+        _install(control, new, spec, params)
         battery.commit(voltage_v, source)
         _log.info("allocator rebuilt: %s", spec)
+
+
+def _install(control: ThrustControl, new: Allocator, spec: AllocatorSpec,
+             params: AllocatorSpec) -> None:
+    """Put ``new`` in force: ``spec`` is what it was built from, ``params`` the parameters'
+    spec (the same but for the voltage); the command in force goes through it at once."""
+    # plain attribute swaps between two hot-path calls (same thread): atomic for them
+    control.allocator, control.neutral, control.spec = new, new.neutral(), spec
+    control.param_spec = params
+    control.counters.rebuilds += 1
+    if control.arming.armed and not control.failsafe:
+        control.drive()  # the pilot's current demand, through the new allocator
+    else:
+        control.command = control.neutral

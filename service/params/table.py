@@ -33,11 +33,10 @@ THRn_ENABLE       thruster n in the allocation               0 = removed (fault)
 MOTn_DIR          thruster n direction (ArduSub MOT_n_DIR)   1 = normal, -1 = reversed
 ================  =========================================  =================================
 
-Parameters seeded from the configuration take their ranges from here: `PARAM_RANGES` bounds
-both the parameter and the daemon-config key that seeds it (`service.config.daemon_config` reads
-it), and the vehicle-seeded ones (SUPPLY_V, THRn_FMAX, THRn_FMIN) refuse a vehicle value outside
-their range with a `ConfigError` naming the vehicle file. No configured value is ever clamped
-silently.
+Parameters seeded from the configuration take their ranges from `service.params.ranges`:
+`PARAM_RANGES` bounds both the parameter and the daemon-config key that seeds it, and the
+vehicle-seeded ones (SUPPLY_V, THRn_FMAX, THRn_FMIN) refuse a vehicle value outside their range
+with a `ConfigError` naming the vehicle file. No configured value is ever clamped silently.
 
 Pilot and timing parameters apply at once; the allocation ones (`Effect.ALLOCATOR`) need a new
 `Allocator`, which the daemon builds off the hot path (`build_allocator` in a worker thread)
@@ -50,7 +49,6 @@ from __future__ import annotations
 import enum
 from collections.abc import Mapping
 from dataclasses import dataclass
-from types import MappingProxyType
 from typing import TYPE_CHECKING
 
 from allocator import Allocator, DirectionPolicy, Distribution, Feasibility, Vehicle
@@ -58,6 +56,7 @@ from service.errors import ConfigError
 from service.params.assist_params import assist_param_specs, is_assist_param
 from service.params.failsafe_params import FS_ACTION, failsafe_action_spec
 from service.params.motor_dir import DIRECTIONS, motor_dir_name
+from service.params.ranges import seeded
 from service.params.registry import ParamSpec, Validator
 from service.params.slew_params import SLEW_NAMES, slew_param_specs
 from service.pilot.gain import (
@@ -71,7 +70,7 @@ from service.pilot.gain import (
 )
 
 if TYPE_CHECKING:
-    # type-only: service.config.daemon_config imports PARAM_RANGES from this module at load time
+    # type-only: service.config imports this package's ranges at load time
     from service.config.daemon_config import ServiceConfig
     from service.pilot.mapping import PilotMapper
 
@@ -81,7 +80,6 @@ __all__ = [
     "DISTRIBUTION_CODES",
     "FEASIBILITY_CODES",
     "OUT_MAX_HZ_DEFAULT",
-    "PARAM_RANGES",
     "SCALE_NAMES",
     "AllocatorSpec",
     "Effect",
@@ -109,22 +107,6 @@ DIRECTION_CODES: dict[int, DirectionPolicy] = {
 }
 BATTERY_PARAMS = frozenset(("BATT_FOLLOW", "BATT_THRESH", "BATT_STALE"))
 SCALE_NAMES = ("SCALE_X", "SCALE_Y", "SCALE_Z", "SCALE_K", "SCALE_M", "SCALE_N")
-PARAM_RANGES: Mapping[str, tuple[float, float]] = MappingProxyType({
-    "PILOT_DZ": (0.0, 0.5),  # seeded by pilot.deadzone
-    "PILOT_EXPO": (0.0, 1.0),  # pilot.expo
-    # ArduSub's FS_PILOT_TIMEOUT range (ArduSub/Parameters.cpp: 0.1 .. 3 s)
-    "FS_TIMEOUT": (0.1, 3.0),  # failsafe.timeout_s
-    "FS_HOLD_S": (1.0, 600.0),  # failsafe.hold_s
-    "OUT_RATE_HZ": (1.0, 200.0),  # output.rate_hz
-    # pilot.gain.*: ArduSub's own ranges (ArduSub/Parameters.cpp)
-    "JS_GAIN_DEFAULT": (0.1, 1.0),
-    "JS_GAIN_MIN": (0.1, 0.8),
-    "JS_GAIN_MAX": (0.2, 1.0),
-    "JS_GAIN_STEPS": (1.0, 10.0),
-    "BATT_THRESH": (0.1, 2.0),  # battery.threshold_v
-    "BATT_STALE": (1.0, 60.0),  # battery.stale_s
-})
-"""[min, max] of each parameter with a fixed range that a daemon-config key seeds."""
 _THRUST_MIN_N = 1.0  # a bound closer to zero than 1 N leaves a thruster nothing to give
 _THRUST_LIMIT_N = 100.0  # above a T200's 65.9 N at 20 V (bluerov2-t200.md §1.3), room for others
 _ON_OFF = {0: "off", 1: "on"}
@@ -192,14 +174,14 @@ def build_specs(config: ServiceConfig, vehicle: Vehicle) -> list[ParamSpec]:
     # checked against it when the vehicle was loaded
     v_low, v_high = vehicle.curve_table.voltage_range_v
     specs += [
-        _seeded("PILOT_DZ", config, "pilot.deadzone", config.pilot.deadzone,
+        seeded("PILOT_DZ", config, "pilot.deadzone", config.pilot.deadzone,
                 "Stick deadzone, fraction"),
-        _seeded("PILOT_EXPO", config, "pilot.expo", config.pilot.expo,
+        seeded("PILOT_EXPO", config, "pilot.expo", config.pilot.expo,
                 "Stick expo: 0 linear, 1 cubic"),
-        _seeded("FS_TIMEOUT", config, "failsafe.timeout_s", config.failsafe.timeout_s,
+        seeded("FS_TIMEOUT", config, "failsafe.timeout_s", config.failsafe.timeout_s,
                 "Pilot-input failsafe timeout, s"),
         failsafe_action_spec(config.failsafe.action),
-        _seeded("FS_HOLD_S", config, "failsafe.hold_s", config.failsafe.hold_s,
+        seeded("FS_HOLD_S", config, "failsafe.hold_s", config.failsafe.hold_s,
                 "Failsafe depth hold: neutral after holding this long, s"),
         *_gain_specs(config),
         ParamSpec(
@@ -209,7 +191,7 @@ def build_specs(config: ServiceConfig, vehicle: Vehicle) -> list[ParamSpec]:
             v_high,
             "Supply voltage for the thruster curve without battery telemetry (BATT_FOLLOW), V",
         ),
-        _seeded("OUT_RATE_HZ", config, "output.rate_hz", config.output.rate_hz,
+        seeded("OUT_RATE_HZ", config, "output.rate_hz", config.output.rate_hz,
                 "Output refresh rate, Hz"),
         ParamSpec(
             "OUT_MAX_HZ",
@@ -221,9 +203,9 @@ def build_specs(config: ServiceConfig, vehicle: Vehicle) -> list[ParamSpec]:
         ParamSpec("BATT_FOLLOW", 1 if config.battery.follow else 0, 0, 1,
                   "Thruster curve at the autopilot's battery voltage: 0 off (SUPPLY_V), 1 on",
                   choices=_ON_OFF),
-        _seeded("BATT_THRESH", config, "battery.threshold_v", config.battery.threshold_v,
+        seeded("BATT_THRESH", config, "battery.threshold_v", config.battery.threshold_v,
                 "Battery voltage change that rebuilds the allocator, V"),
-        _seeded("BATT_STALE", config, "battery.stale_s", config.battery.stale_s,
+        seeded("BATT_STALE", config, "battery.stale_s", config.battery.stale_s,
                 "No battery voltage this long: back to SUPPLY_V, s"),
     ]
     for i, thruster in enumerate(vehicle.thrusters, start=1):
@@ -273,26 +255,15 @@ def build_specs(config: ServiceConfig, vehicle: Vehicle) -> list[ParamSpec]:
     return specs + assist_param_specs()
 
 
-def _seeded(name: str, config: ServiceConfig, key: str, value: float, text: str,
-            integer: bool = False) -> ParamSpec:
-    # service.config.daemon_config refuses these keys outside PARAM_RANGES; a config built in
-    # code is held to the same rule here instead of being clamped
-    low, high = PARAM_RANGES[name]
-    if not low <= value <= high:
-        raise ConfigError(config.source, key, value,
-                          f"must be in [{low:g}, {high:g}] (the range of parameter {name})")
-    return ParamSpec(name, value, low, high, text, integer=integer)
-
-
 def _gain_specs(config: ServiceConfig) -> list[ParamSpec]:
     gain = config.pilot.gain
-    specs = [_seeded(GAIN_DEFAULT, config, "pilot.gain.default", gain.default,
+    specs = [seeded(GAIN_DEFAULT, config, "pilot.gain.default", gain.default,
                      "Pilot gain at start, fraction of full stick"),
-             _seeded(GAIN_MIN, config, "pilot.gain.min", gain.min,
+             seeded(GAIN_MIN, config, "pilot.gain.min", gain.min,
                      "Lowest pilot gain a gain button reaches"),
-             _seeded(GAIN_MAX, config, "pilot.gain.max", gain.max,
+             seeded(GAIN_MAX, config, "pilot.gain.max", gain.max,
                      "Highest pilot gain a gain button reaches"),
-             _seeded(GAIN_STEPS, config, "pilot.gain.steps", gain.steps,
+             seeded(GAIN_STEPS, config, "pilot.gain.steps", gain.steps,
                      "Pilot gain steps from min to max (1: always the default)", integer=True)]
     return specs
 
