@@ -48,6 +48,18 @@ def _depths(flight: object) -> np.ndarray:
     return np.array([s.eta[2] for s in flight.states])  # type: ignore[attr-defined]
 
 
+def _step_response(flight: object, target_m: float) -> tuple[float, float, float]:
+    """A depth step's overshoot past `target_m`, the time after which it stays within 2 cm and
+    the mean error from 5 s on (m, s, m), on the simulator's true depth."""
+    depth = _depths(flight)
+    states = flight.states  # type: ignore[attr-defined]
+    t_s = np.array([s.t_s for s in states]) - states[0].t_s
+    steady = float(np.abs(depth[t_s >= 5.0] - target_m).mean())
+    over = float(max(0.0, (depth - target_m).max()))
+    outside = t_s[np.abs(depth - target_m) > 0.02]
+    return over, float(outside.max()) if outside.size else 0.0, steady
+
+
 def test_depth_hold_end_to_end(start_stack, gcs_for, sim_peer_for, vehicle: Vehicle) -> None:
     stack: LoopbackStack = start_stack(sim_telemetry_rate_hz=50.0)
     gcs = gcs_for(stack)
@@ -108,12 +120,7 @@ def test_depth_hold_end_to_end(start_stack, gcs_for, sim_peer_for, vehicle: Vehi
     fly(gcs, n, (0, 0, 0, 0), 1.6)  # full down: 0.5 m/s once the reference is up to rate
     step = fly(gcs, n, NEUTRAL, 6.0)
     target2 = stack.status()["assist"]["depth_target_m"]
-    d2 = _depths(step)
-    t2 = np.array([s.t_s for s in step.states]) - step.states[0].t_s
-    steady = float(np.abs(d2[t2 >= 5.0] - target2).mean())
-    over = float(max(0.0, (d2 - target2).max()))
-    settle = t2[np.abs(d2 - target2) > 0.02]
-    settle_s = float(settle.max()) if settle.size else 0.0
+    over, settle_s, steady = _step_response(step, target2)
     print(f"stick step {target2 - start:.2f} m: overshoot {over * 100:.1f} cm, settled within "
           f"2 cm after {settle_s:.2f} s, steady error {steady * 100:.1f} cm")
     assert target2 - start > 0.4
@@ -126,11 +133,7 @@ def test_depth_hold_end_to_end(start_stack, gcs_for, sim_peer_for, vehicle: Vehi
     _depth_target(gcs, goal)
     cmd = fly(gcs, n, NEUTRAL, 6.0)
     d3 = _depths(cmd)
-    t3 = np.array([s.t_s for s in cmd.states]) - cmd.states[0].t_s
-    steady = float(np.abs(d3[t3 >= 5.0] - goal).mean())
-    over = float(max(0.0, (d3 - goal).max()))
-    outside = t3[np.abs(d3 - goal) > 0.02]
-    settle_s = float(outside.max()) if outside.size else 0.0
+    over, settle_s, steady = _step_response(cmd, goal)
     print(f"commanded step {goal - start:.2f} m: overshoot {over * 100:.1f} cm, settled within "
           f"2 cm after {settle_s:.2f} s, steady error {steady * 100:.1f} cm")
     assert abs(d3[0] - goal) > 0.4  # it started 0.5 m away: the command moved it
