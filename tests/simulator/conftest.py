@@ -5,7 +5,6 @@ from __future__ import annotations
 import asyncio
 import dataclasses
 from collections.abc import AsyncIterator, Iterator
-from pathlib import Path
 from typing import Any
 
 import pytest
@@ -14,7 +13,7 @@ from allocator import Vehicle
 from simulator.autopilot import AutopilotOptions, SimAutopilot
 from simulator.config import SimConfig, load_sim_config
 from simulator.dynamics import BodyParameters
-from tests.simulator.sim_helpers import GcsPeer
+from tests.simulator.sim_helpers import REPO, SIM_FILE, GcsPeer
 
 # von Benzon et al. 2022, Table A1 (BlueROV2 Heavy), as in config/sim_bluerov2.yaml; the volume is
 # set for exact neutral buoyancy so that rest is an equilibrium.
@@ -44,9 +43,7 @@ def body_offset_cg() -> BodyParameters:
     return dataclasses.replace(BODY, r_g_b_m=(0.01, -0.005, 0.02), r_b_b_m=(0.0, 0.0, -0.03))
 
 
-REPO = Path(__file__).resolve().parents[2]
 VEHICLE_FILE = REPO / "config" / "bluerov2.yaml"
-SIM_FILE = REPO / "config" / "sim_bluerov2.yaml"
 
 
 @pytest.fixture(scope="session")

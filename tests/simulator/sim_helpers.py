@@ -9,11 +9,15 @@ from __future__ import annotations
 import asyncio
 import socket
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink2
 
-from mavlink_bridge import Peer
+from mavlink_bridge import Peer, rc_channels_override
+
+REPO = Path(__file__).resolve().parents[2]
+SIM_FILE = REPO / "config" / "sim_bluerov2.yaml"
 
 # ArduSub's documented passthrough set-up: output k follows RC channel 8 + k (RCIN9..RCIN14)
 PASSTHROUGH: dict[str, float] = {f"SERVO{k}_FUNCTION": 58 + k for k in range(1, 7)}
@@ -103,3 +107,31 @@ class GcsPeer:
 
     def close(self) -> None:
         self.sock.close()
+
+
+ACCEPTED = int(mavlink2.MAV_RESULT_ACCEPTED)
+SET_INTERVAL = int(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL)
+
+
+async def run_periods(peer: Any, periods: int) -> list[Any]:
+    """Step the lockstep simulation ``periods`` times; every message that came back."""
+    await peer.collect(0.05)
+    start = len(peer.received)
+    for _ in range(periods):
+        peer.send(rc_channels_override(1, 1, {9: 1500}))
+        await peer.wait_for("DEBUG_FLOAT_ARRAY")
+    await peer.collect(0.2)
+    return list(peer.received[start:])
+
+
+def count_of(msgs: list[Any], kind: str) -> int:
+    """How many of ``msgs`` are of type ``kind``."""
+    return sum(1 for m in msgs if m.get_type() == kind)
+
+
+async def set_interval(peer: Any, msg_id: int, interval_us: float) -> int:
+    """MAV_CMD_SET_MESSAGE_INTERVAL for ``msg_id``: the COMMAND_ACK's result."""
+    peer.send(mavlink2.MAVLink_command_long_message(1, 1, SET_INTERVAL, 0, float(msg_id),
+                                                    float(interval_us), 0, 0, 0, 0, 0))
+    ack = await peer.wait_for("COMMAND_ACK", lambda m: m.command == SET_INTERVAL)
+    return int(ack.result)

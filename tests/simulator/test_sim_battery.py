@@ -15,9 +15,14 @@ from simulator.config import SimConfig, parse_sim_config
 from simulator.errors import SimConfigError
 from simulator.simulation import Simulation
 from simulator.thrusters import ThrusterBank
-from tests.simulator.conftest import SIM_FILE
-from tests.simulator.sim_helpers import PASSTHROUGH
-from tests.simulator.test_sim_streams import ACCEPTED, _count, _run, _set_interval
+from tests.simulator.sim_helpers import (
+    ACCEPTED,
+    PASSTHROUGH,
+    SIM_FILE,
+    count_of,
+    run_periods,
+    set_interval,
+)
 
 RANGE_V = (10.0, 20.0)
 
@@ -86,20 +91,20 @@ async def test_reported_like_ardusub_and_intervals_honoured(
     config = dataclasses.replace(sim_config, battery=BatterySchedule(16.8, 13.0, 3.0))
     sim, peer = await start_sim(lockstep=True, params=PASSTHROUGH, config=config)
     periods = round(2.0 / sim.output_period_s)
-    msgs = await _run(peer, periods)
+    msgs = await run_periods(peer, periods)
     # ArduSub: EXTENDED_STATUS (SYS_STATUS) 2 Hz, EXTRA3 (BATTERY_STATUS) 3 Hz
-    assert 3 <= _count(msgs, "SYS_STATUS") <= 5
-    assert 5 <= _count(msgs, "BATTERY_STATUS") <= 7
+    assert 3 <= count_of(msgs, "SYS_STATUS") <= 5
+    assert 5 <= count_of(msgs, "BATTERY_STATUS") <= 7
     sys_mv = [m.voltage_battery for m in msgs if m.get_type() == "SYS_STATUS"]
     assert sys_mv == sorted(sys_mv, reverse=True) and sys_mv[0] > sys_mv[-1]  # draining
     assert 13_500 < sys_mv[-1] < 16_800
     batt = [m for m in msgs if m.get_type() == "BATTERY_STATUS"][-1]
     assert batt.id == 0 and batt.voltages[0] > 14_000 and set(batt.voltages[1:]) == {0xFFFF}
-    assert await _set_interval(peer, 1, 40_000) == ACCEPTED  # SYS_STATUS at 25 Hz
-    assert await _set_interval(peer, 147, -1) == ACCEPTED  # BATTERY_STATUS off
-    msgs = await _run(peer, periods)
-    assert _count(msgs, "SYS_STATUS") >= min(periods, 45)
-    assert _count(msgs, "BATTERY_STATUS") == 0
+    assert await set_interval(peer, 1, 40_000) == ACCEPTED  # SYS_STATUS at 25 Hz
+    assert await set_interval(peer, 147, -1) == ACCEPTED  # BATTERY_STATUS off
+    msgs = await run_periods(peer, periods)
+    assert count_of(msgs, "SYS_STATUS") >= min(periods, 45)
+    assert count_of(msgs, "BATTERY_STATUS") == 0
     last = [m.voltage_battery for m in msgs if m.get_type() == "SYS_STATUS"][-1]
     assert last == 13_000  # the schedule's end, held
     sys_status = next(m for m in msgs if m.get_type() == "SYS_STATUS")
