@@ -77,6 +77,7 @@ class Phase:
 # Moderate sticks so that each manoeuvre is easy to follow on the table and in the plot; the
 # vehicle has no attitude controller here (like ArduSub's MANUAL mode), so it pitches and rolls
 # a little under surge and sway. The fifth demand is beyond what the thrusters can give.
+_MANUAL = 19  # ArduSub's custom mode number of MANUAL
 SCRIPT: tuple[Phase, ...] = (
     Phase("sticks centred, armed", 3.0),
     Phase("forward 50 %", 7.0, x=500),
@@ -166,9 +167,11 @@ class _Demo:
     def frame(self, k: int, elapsed_s: float) -> Frame:
         phase = SCRIPT[k]
         tau_d = self.mapper.wrench(phase.x, phase.y, phase.z, phase.r).copy()
+        modes = [p.mode for p in SCRIPT[:k + 1] if p.mode is not None]
         return Frame(self.title, self.links, k, len(SCRIPT), phase.name, elapsed_s / self.scale_t,
                      sum(p.duration_s for p in SCRIPT), (phase.x, phase.y, phase.z, phase.r),
-                     self.allocator.allocate(tau_d), self.dofs)
+                     self.allocator.allocate(tau_d), self.dofs,
+                     assisted=bool(modes) and modes[-1] != _MANUAL)
 
     def draw(self, frame: Frame) -> None:
         assert self.station is not None

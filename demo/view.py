@@ -38,6 +38,9 @@ class Frame:
     sticks: tuple[int, int, int, int]  # x, y, z, r as sent
     demanded: Allocation  # computed in the demo from the sticks (same mapping and allocator)
     controlled_dofs: tuple[int, ...]
+    # a pilot assist (STABILIZE, DEPTH HOLD) adds its corrections to the pilot's demand before
+    # allocation, so the achieved wrench is not meant to point along the sticks' demand
+    assisted: bool = False
 
 
 def thruster_labels(vehicle: Vehicle) -> list[str]:
@@ -90,12 +93,13 @@ def render_table(frame: Frame, view: VehicleView, labels: Sequence[str],
         _row("achieved (sim)", view.tau_b),
     ]
     err = direction_error_deg(view.tau_b, d.tau_demanded, frame.controlled_dofs) \
-        if view.tau_b is not None else None
+        if view.tau_b is not None and not frame.assisted else None
     scale = "-" if view.scale is None else f"{view.scale:.3f}"
     sat = "-" if view.saturated is None else str(view.saturated)
     lines += [
         f"scale {scale} (daemon ALLOC_SCL)   saturated {sat} (SAT_CNT)   "
-        f"direction error {'-' if err is None else f'{err:.2f} deg'}",
+        f"direction error {'-' if err is None else f'{err:.2f} deg'}"
+        f"{'   (assist on: achieved = demand + hold corrections)' if frame.assisted else ''}",
         "* computed here from the sticks sent, with the daemon's pilot mapping, allocator",
         "  and config; 'achieved' is the wrench the simulator applies (DEBUG_FLOAT_ARRAY TAU_B)",
         "",
@@ -125,13 +129,15 @@ def phase_line(frame: Frame, view: VehicleView) -> str:
     x, y, z, r = frame.sticks
     d = frame.demanded
     tau = view.tau_b or (0.0,) * 6
-    err = direction_error_deg(tau, d.tau_demanded, frame.controlled_dofs)
+    err = None if frame.assisted else direction_error_deg(tau, d.tau_demanded,
+                                                          frame.controlled_dofs)
     dofs = frame.controlled_dofs
     dem = " ".join(f"{DOF_NAMES[i]}{d.tau_demanded[i]:+.1f}" for i in dofs)
     ach = " ".join(f"{DOF_NAMES[i]}{tau[i]:+.1f}" for i in dofs)
     scale = "-" if view.scale is None else f"{view.scale:.2f}"
     return (f"[{frame.script_time_s:5.1f} s] {frame.phase_name}: sticks x={x:+d} y={y:+d} "
-            f"z={z} r={r:+d} | demanded {dem} | achieved {ach} | scale {scale}"
+            f"z={z} r={r:+d} | demanded {dem} | achieved {ach}"
+            f"{' (+ assist)' if frame.assisted else ''} | scale {scale}"
             f"{'' if err is None else f' dir.err {err:.2f} deg'} | speed {view.speed_m_s:.2f} "
             f"m/s heading {round(view.heading_deg) % 360:03d} depth "
             f"{(view.position_ned_m or (0, 0, 0))[2]:.2f} m")

@@ -56,6 +56,10 @@ def test_demo_runs_to_completion_and_writes_the_plot(tmp_path: Path, vehicle: Ve
     assert want.scale < 0.95
     shown = re.search(r"scale ([\d.]+)", phase_lines[saturating])
     assert shown is not None and float(shown.group(1)) == pytest.approx(want.scale, abs=0.006)
+    assert "dir.err" in phase_lines[saturating]  # MANUAL: the sticks' direction is the measure
+    # in DEPTH HOLD the assist's corrections join the demand: no direction error against the sticks
+    held = [line for p, line in zip(SCRIPT, phase_lines, strict=True) if "DEPTH HOLD" in p.name]
+    assert held and all("(+ assist)" in line and "dir.err" not in line for line in held)
 
 
 def _lines(proc: subprocess.Popen[str]) -> tuple[queue.Queue[str], threading.Thread]:
