@@ -21,12 +21,14 @@ COMMAND_LONG addressed to us gets a COMMAND_ACK. Malformed input is counted, nev
 Timing. Real time (default): every output period (1 / telemetry rate, in simulation time)
 the simulation advances by that period in fixed RK4 steps and publishes ATTITUDE,
 LOCAL_POSITION_NED, SERVO_OUTPUT_RAW and TAU_B; the wall-clock pace is the period divided by
-``speed``. Lockstep: the simulation never advances on its own. Each accepted thruster command
-message (one RC_CHANNELS_OVERRIDE or MANUAL_CONTROL that ArduSub or the script took, one
-accepted DO_SET_SERVO or DO_SET_ACTUATOR) is applied at the current simulation time, then the
-simulation advances by exactly one output period and publishes the telemetry once (after the
-COMMAND_ACK, for commands). Arm/disarm, reboots, parameters, FTP, rejected and ignored
-messages do not advance it. HEARTBEAT is sent at 1 Hz of wall-clock time in both modes.
+``speed``. Lockstep (:mod:`simulator.lockstep`): the simulation never advances on its own.
+Each accepted thruster command message (one RC_CHANNELS_OVERRIDE or MANUAL_CONTROL that
+ArduSub or the script took, one accepted DO_SET_SERVO or DO_SET_ACTUATOR) is applied at the
+current simulation time, then the simulation advances by one output period (one for the
+commands that waited at the socket together) and publishes the telemetry once (after the
+COMMAND_ACK, for commands). Other messages do not advance it. HEARTBEAT: 1 Hz of wall-clock
+time in both modes. TIMESYNC, as ArduPilot's ``GCS_MAVLINK::handle_timesync``
+(GCS_Common.cpp): a request (``tc1`` 0) is answered at once, ``tc1`` the simulation time (ns).
 """
 
 from __future__ import annotations
@@ -54,6 +56,7 @@ from simulator.ardusub import SCRIPT_VERSION, ArduSubVehicle, RcReceiver
 from simulator.ardusub_setup import ArduSubParts, build_ardusub
 from simulator.config import SimConfig
 from simulator.lenient import LenientCommands
+from simulator.lockstep import Lockstep
 from simulator.simulation import Simulation
 from simulator.status_line import status_line
 from simulator.streams import StreamSchedule, stream_message
@@ -63,6 +66,7 @@ from simulator.telemetry import (
     local_position_ned,
     servo_output_raw,
     tau_b_array,
+    timesync_reply,
 )
 
 __all__ = ["EXTERNAL_FORCE_NAME", "AutopilotCounters", "AutopilotOptions", "SimAutopilot"]
@@ -158,6 +162,7 @@ class SimAutopilot:
         self.steps_per_output = max(1, round(config.timing.physics_rate_hz / rate_hz))
         self.output_period_s = self.steps_per_output * config.timing.dt_s
         self.streams = StreamSchedule()
+        self._lockstep = Lockstep(self._lockstep_step)
 
     @property
     def ardusub(self) -> ArduSubVehicle:
@@ -298,6 +303,8 @@ class SimAutopilot:
             self._handle_ftp(msg)
         if kind == "DEBUG_VECT":
             self._on_debug_vect(msg)
+        elif kind == "TIMESYNC" and msg.tc1 == 0:
+            self._send(timesync_reply(msg.ts1, now))
 
     def _took(self, taken: bool, counter: str) -> None:
         if taken:
@@ -317,8 +324,11 @@ class SimAutopilot:
 
     def _after_command(self) -> None:
         if self.options.lockstep:
-            self.counters.lockstep_steps += 1
-            self.step_and_publish()
+            self._lockstep.taken()
+
+    def _lockstep_step(self) -> None:
+        self.counters.lockstep_steps += 1
+        self.step_and_publish()
 
     def _lenient_rc_override(self, msg: Any, peer: Peer, now: float) -> None:
         assert self.lenient is not None

@@ -68,8 +68,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--speed", type=_positive, default=1.0, metavar="X",
                         help="simulation time per wall-clock time (default 1)")
     parser.add_argument("--lockstep", action="store_true",
-                        help="advance one output period per accepted thruster command, "
-                             "never on its own (deterministic)")
+                        help="advance one output period per accepted thruster command (one for "
+                             "commands that arrive together), never on its own (deterministic)")
     parser.add_argument("--duration", type=_positive, default=None, metavar="S",
                         help="stop after S wall-clock seconds (default: run until SIGINT/SIGTERM)")
     parser.add_argument("--rc-first-channel", type=int, default=9, metavar="N",

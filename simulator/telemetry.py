@@ -7,6 +7,7 @@
 - SERVO_OUTPUT_RAW: port 0, servo1..16 = what each output carries (µs), 0 = no pulse.
 - DEBUG_FLOAT_ARRAY "TAU_B", array_id 1: data[0:6] = applied body wrench X Y Z K M N
   (N, N·m), data[6:6+n] = thrust per thruster (N, vehicle order), the rest 0.
+- TIMESYNC: the answer to a request, ``tc1`` = simulation time (ns), ``ts1`` the request's.
 
 Timestamps are simulation time (ms or µs since the simulation started), so a lockstep run
 produces identical streams.
@@ -31,6 +32,7 @@ __all__ = [
     "local_position_ned",
     "servo_output_raw",
     "tau_b_array",
+    "timesync_reply",
 ]
 
 TAU_B_NAME = "TAU_B"
@@ -112,3 +114,8 @@ def tau_b_array(state: SimState) -> Any:
     return mavlink2.MAVLink_debug_float_array_message(
         round(state.time_s * 1e6), TAU_B_NAME.encode("ascii"), TAU_B_ARRAY_ID, data
     )
+
+
+def timesync_reply(request_ts1: int, time_s: float) -> Any:
+    """TIMESYNC answering a request: ``tc1`` our time (ns), ``ts1`` the request's, echoed."""
+    return mavlink2.MAVLink_timesync_message(round(time_s * 1e9), request_ts1)

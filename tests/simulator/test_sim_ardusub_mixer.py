@@ -148,8 +148,8 @@ async def test_gain_buttons_step_the_pilot_gain(start_sim: Any) -> None:
     sim, peer = await start_sim(lockstep=True)
     gain_inc = 1 << 11  # button 11: gain_inc (shifted: trim_pitch_dec)
     manual(peer, buttons=gain_inc)
-    manual(peer, x=600)  # released, sticks forward at the new gain
     await peer.wait_for("SERVO_OUTPUT_RAW")
+    manual(peer, x=600)  # released, sticks forward at the new gain
     out = servo_values(await peer.wait_for("SERVO_OUTPUT_RAW"))
     # gain 0.5 → 0.75 (JS_GAIN_MIN 0.25 .. MAX 1.0 in 4 steps): forward 600 → 0.45 → ±180 µs
     assert sim.ardusub.joystick.gain == pytest.approx(0.75)

@@ -145,9 +145,9 @@ async def test_only_the_configured_sender_is_heard(
     sim, gcs, _ = await script_sim(start_sim, peer_for, params=params)
     sender = peer_for(sim, *source)
     frame(sender, {1: 1600})
-    frame(gcs, {})  # steps the simulation once in any case (ArduSub takes it from 255)
-    if taken:
-        await outputs(gcs)  # the script's frame stepped it first
+    # ArduSub takes this one from 255 in any case; the two wait at the socket together and
+    # share one period
+    frame(gcs, {})
     assert (await outputs(gcs))[0] == (1600 if taken else 1500)
     counters = sim.ardusub_parts.script.counters
     assert (counters.applied, counters.ignored) == ((1, 1) if taken else (0, 2))
@@ -167,9 +167,7 @@ async def test_bad_frames_are_refused_whole(
 ) -> None:
     sim, gcs, daemon = await script_sim(start_sim, peer_for)
     frame(daemon, values, target)
-    frame(gcs, {})
-    if reason is None:
-        await outputs(gcs)
+    frame(gcs, {})  # one period for the two (they wait at the socket together)
     assert (await outputs(gcs))[0] == (1500 if reason else 1600)  # nothing of it applied
     assert sim.ardusub_parts.script.counters.refused == (1 if reason else 0)
     if reason:
