@@ -104,33 +104,46 @@ def drain(peer: MavPeer) -> int:
 
 
 def fly(gcs: MavPeer, n_thrusters: int, sticks: tuple[int, int, int, int], sim_s: float,
-        wall_timeout_s: float = 30.0, min_wall_s: float = 0.3) -> Flight:
-    """Hold the sticks (x, y, z, r) at 20 Hz until `sim_s` of simulation time have passed.
+        wall_timeout_s: float = 30.0) -> Flight:
+    """Hold the sticks (x, y, z, r) at 20 Hz until `sim_s` of simulation time flew under them.
 
-    What was queued before is dropped first, so every state returned follows the first stick
-    message of this flight; and it lasts at least `min_wall_s`, so that the daemon has acted on
-    the sticks even when a lockstep simulation runs many times faster than real time.
+    Each stick message is followed by a TIMESYNC request (until one is answered). It takes the
+    sticks' way: the daemon handles the sticks, then passes the request on to the autopilot,
+    which answers with its simulation time. Every command the autopilot receives after the
+    request is the daemon's for these sticks (each frame the daemon sends after handling them
+    carries them), so the flight's states are those after that time, less the output period
+    then under way: none carries an earlier command, however far the simulation ran before the
+    sticks reached it (a lockstep simulation runs many times faster than real time).
     """
     drain(gcs)
     flight = Flight()
     tracker = Tracker(n_thrusters)
     x, y, z, r = sticks
-    start_t: float | None = None
-    began = time.monotonic()
-    deadline = began + wall_timeout_s
+    probe_ts1 = time.monotonic_ns()
+    after_us: int | None = None  # the autopilot's time when the sticks had reached it
+    first: int | None = None  # index of the flight's first state
+    deadline = time.monotonic() + wall_timeout_s
     next_send = time.monotonic()
     while time.monotonic() < deadline:
         now = time.monotonic()
         if now >= next_send:
             gcs.send(gcs.mav.manual_control_encode(1, x, y, z, r, 0))
+            if after_us is None:
+                gcs.send(gcs.mav.timesync_encode(0, probe_ts1))
             next_send = now + 0.05
         for msg in gcs._read(max(0.001, next_send - time.monotonic())):
-            tracker.feed(msg, flight)
-        if flight.states:
-            start_t = flight.states[0].t_s if start_t is None else start_t
-            if flight.states[-1].t_s - start_t >= sim_s and now - began >= min_wall_s:
-                return flight
-    raise AssertionError(f"flew {len(flight.states)} periods only in {wall_timeout_s} s")
+            if msg.get_type() == "TIMESYNC" and msg.tc1 != 0 and msg.ts1 == probe_ts1:
+                after_us = msg.tc1 // 1000 if after_us is None else after_us
+            else:
+                tracker.feed(msg, flight)
+        if first is None and after_us is not None:
+            later = [i for i, s in enumerate(flight.states) if round(s.t_s * 1e6) > after_us]
+            first = later[1] if len(later) > 1 else None
+        if first is not None and flight.states[-1].t_s - flight.states[first].t_s >= sim_s:
+            flight.states = flight.states[first:]
+            return flight
+    raise AssertionError(f"flew {len(flight.states)} periods only in {wall_timeout_s} s "
+                         f"(TIMESYNC {'answered' if after_us is not None else 'unanswered'})")
 
 
 def arm(gcs: MavPeer, armed: bool = True) -> None:

@@ -8,6 +8,8 @@ comparison, an ArduSub-style mix of the same sticks with each motor clipped to Â
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pytest
 
@@ -40,12 +42,13 @@ def _applied_direction(gcs: MavPeer, vehicle: Vehicle, tau_d: np.ndarray,
     """Fly the sticks until the daemon's scale is the new mode's, then the mean TAU_B."""
     want = Allocator(vehicle, feasibility, Distribution.MIN_NORM,
                      compensate_coupling=True).allocate(tau_d)
-    for _ in range(20):
+    deadline = time.monotonic() + 10.0  # the daemon's telemetry comes at 10 Hz of wall time
+    while True:
         flight = fly(gcs, vehicle.n_thrusters, STICKS, 1.0)
         if flight.named.get("ALLOC_SCL", -1.0) == pytest.approx(want.scale, abs=1e-3):
             break
-    else:
-        raise AssertionError(f"ALLOC_SCL never became {want.scale:.4f}: {flight.named}")
+        assert time.monotonic() < deadline, f"ALLOC_SCL never became {want.scale:.4f}: " \
+            f"{flight.named}"
     flight = fly(gcs, vehicle.n_thrusters, STICKS, 1.0)  # thruster lag settles (tau 0.05 s)
     last = flight.window(0.5)
     alloc = Allocator(vehicle)
