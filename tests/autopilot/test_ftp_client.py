@@ -1,7 +1,7 @@
 """Our MAVLink FTP client against the simulator's ArduSub FTP server, over real UDP.
 
 The blocking client runs in a worker thread while the simulator answers in the test's event
-loop. One test puts a lossy relay between them: every third datagram from the autopilot is
+loop. One test puts a lossy relay between them: every third FTP reply from the autopilot is
 dropped, so requests must be re-sent and the server must answer a repeated request again.
 """
 
@@ -38,14 +38,24 @@ async def ardusub() -> AsyncIterator[SimAutopilot]:
     sim.close()
 
 
+def _is_ftp(frame: bytes) -> bool:
+    """A MAVLink 2 frame of FILE_TRANSFER_PROTOCOL (the message id: bytes 7..9, little-endian)."""
+    return len(frame) > 10 and frame[0] == 0xFD and int.from_bytes(frame[7:10], "little") == 110
+
+
 class _LossyRelay(asyncio.DatagramProtocol):
-    """Forwards client <-> autopilot; drops every `every`-th datagram coming from the autopilot."""
+    """Forwards client <-> autopilot; drops every `every`-th FTP reply of the autopilot.
+
+    Counted among the FTP replies only: counted among all its datagrams, the drops would
+    follow the phase of its periodic telemetry, and on a loaded machine the answer to each
+    re-sent request could land on a dropped count every time.
+    """
 
     def __init__(self, autopilot: tuple[str, int], every: int) -> None:
         self.autopilot = autopilot
         self.every = every
         self.client: tuple[str, int] | None = None
-        self.from_autopilot = 0
+        self.ftp_replies = 0
         self.dropped = 0
         self.transport: Any = None
 
@@ -54,8 +64,8 @@ class _LossyRelay(asyncio.DatagramProtocol):
 
     def datagram_received(self, data: bytes, addr: tuple[str, int]) -> None:
         if addr == self.autopilot:
-            self.from_autopilot += 1
-            if self.from_autopilot % self.every == 0:
+            self.ftp_replies += _is_ftp(data)
+            if _is_ftp(data) and self.ftp_replies % self.every == 0:
                 self.dropped += 1
             elif self.client is not None:
                 self.transport.sendto(data, self.client)
