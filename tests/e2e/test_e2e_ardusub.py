@@ -133,8 +133,14 @@ def test_sigkill_in_script_mode(start_stack, gcs_for, sim_peer_for, vehicle: Veh
     gcs = gcs_for(stack)
     sim = sim_peer_for(stack)
     arm(gcs)
-    # one action armed both: the simulated ArduSub says so in its HEARTBEAT
-    beat = sim.recv("HEARTBEAT", 6.0, lambda m: m.get_srcComponent() == 1 and m.base_mode & 128)
+    # one action armed both: the simulated ArduSub says so in its HEARTBEAT. The pilot holds the
+    # sticks centred meanwhile, as a ground station with a joystick does: an ArduSub that hears
+    # no pilot for FS_PILOT_TIMEOUT (3 s, counted from its boot) disarms (FS_PILOT_INPUT 2)
+    beat, deadline = None, time.monotonic() + 6.0
+    while beat is None and time.monotonic() < deadline:
+        gcs.send(gcs.mav.manual_control_encode(1, 0, 0, 500, 0, 0))
+        beat = sim.recv("HEARTBEAT", 0.05,
+                        lambda m: m.get_srcComponent() == 1 and m.base_mode & 128)
     assert beat is not None, stack.log_tail(stack.daemon_log)
     neutral = [vehicle.pwm_neutral_us] * vehicle.n_thrusters
     up = _drive_until(gcs, sim, vehicle, (0, 0, 1000, 0), lambda p: p[4] < 1300 and p[5] < 1300)
