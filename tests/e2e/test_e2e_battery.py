@@ -117,7 +117,7 @@ def wrench_error(stack: LoopbackStack, gcs: MavPeer, vehicle: Vehicle, true_v: f
     # busy host delays what the daemon forwards; a stale window is flown again)
     commanded = expected_allocation(vehicle, tau_d, supply_voltage_v=curve_v).pwm_us
     for _ in range(10):
-        window = servo_msgs(fly(gcs, vehicle.n_thrusters, FEASIBLE, 2.0, min_wall_s=1.0), 12)
+        window = servo_msgs(fly(gcs, vehicle.n_thrusters, FEASIBLE, 2.0), 12)
         if all(np.max(np.abs(np.subtract(output_pwm(vehicle, m), commanded))) <= 1
                for m in window):
             break
