@@ -27,6 +27,7 @@ from service.autopilot.script import SCRIPT_VERSION
 from service.config.daemon_config import OutputMode, ServiceConfig
 from service.daemon.buttons import PilotButtons
 from service.daemon.control import ThrustControl
+from service.pilot.buttons import owned_mask
 
 __all__ = ["AutopilotLink"]
 
@@ -64,7 +65,7 @@ class AutopilotLink:
             config.pilot, control.pilot, arm=self.request_arm, set_mode=control.assists.request,
             notify=lambda severity, text: control.notices.append((severity, text)))
         control.on_buttons = self.buttons.on_frame
-        self.manual = ManualForwarder(config.autopilot.fallback, tuple(config.pilot.buttons))
+        self.manual = ManualForwarder(config.autopilot.fallback, owned_mask(config.pilot.buttons))
         self._forward_manual = True
 
     def attach(self, endpoint: MavlinkEndpoint, *, shared: bool) -> None:

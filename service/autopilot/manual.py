@@ -47,12 +47,10 @@ class ManualForwardCounters(Counters):
 class ManualForwarder:
     """Re-encodes the pilot's MANUAL_CONTROL for the autopilot."""
 
-    def __init__(self, fallback: Fallback, own_buttons: tuple[int, ...] = ()) -> None:
+    def __init__(self, fallback: Fallback, owned: int = 0) -> None:
+        """`owned`: the daemon's buttons as a 32-bit mask (`service.pilot.buttons.owned_mask`)."""
         self.fallback = fallback
         self.neutral_sticks = fallback is Fallback.NEUTRAL
-        owned = 0
-        for button in own_buttons:
-            owned |= 1 << button
         self._keep = ~owned & 0xFFFF  # buttons 0..15
         self._keep2 = ~(owned >> 16) & 0xFFFF  # buttons 16..31 (buttons2)
         self._owned = owned
