@@ -20,6 +20,11 @@ Schema (every key is required unless a default is given; unknown keys are errors
     thrusters:
       time_constant_s: 0.05
       supply_voltage_v: null        # null: the vehicle file's supply voltage
+    plant:                          # optional: the body and thrusters varied (all 1: as given)
+      mass_scale, added_mass_scale, inertia_scale, damping_scale, thrust_scale: 1.0
+      thrust_scale_by_thruster: null  # one more multiplier per thruster
+      buoyancy_n: null              # net buoyancy (N, up): the volume is set for it
+      thrust_time_constant_s: null  # replaces thrusters.time_constant_s
     battery:                        # optional: a falling supply voltage (simulator/battery.py)
       start_v, end_v, drain_s
     timing:                         # all optional
@@ -40,6 +45,7 @@ Schema (every key is required unless a default is given; unknown keys are errors
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -57,6 +63,7 @@ from simulator.sim_file import (
     SIM_FILE,
     AutopilotConfig,
     InitialState,
+    PlantSection,
     SimFile,
     ThrusterModelConfig,
     TimingConfig,
@@ -66,6 +73,7 @@ from simulator.sim_file import (
 __all__ = [
     "AutopilotConfig",
     "InitialState",
+    "PlantSection",
     "SimConfig",
     "ThrusterModelConfig",
     "TimingConfig",
@@ -78,7 +86,12 @@ __all__ = [
 
 @dataclass(frozen=True)
 class SimConfig:
-    """Everything one simulation run needs; ``source`` is the file it came from."""
+    """Everything one simulation run needs; ``source`` is the file it came from.
+
+    ``body`` and ``thrusters`` are what the simulation runs with: the file's, varied by its
+    ``plant:`` section; ``plant`` is that variation (its thrust scales apply in
+    :class:`simulator.thrusters.ThrusterBank`).
+    """
 
     source: str
     vehicle: Vehicle
@@ -88,6 +101,7 @@ class SimConfig:
     initial: InitialState
     autopilot: AutopilotConfig = field(default_factory=AutopilotConfig)
     battery: BatterySchedule | None = None  # None: constant at supply_voltage_v
+    plant: PlantSection = field(default_factory=PlantSection)
 
     @property
     def supply_voltage_v(self) -> float:
@@ -99,6 +113,43 @@ class SimConfig:
     def battery_schedule(self) -> BatterySchedule:
         """The supply voltage over the run."""
         return self.battery or BatterySchedule.constant(self.supply_voltage_v)
+
+    @property
+    def thrust_scales(self) -> tuple[float, ...]:
+        """Each thruster's thrust multiplier (the plant variation's)."""
+        return self.plant.thrust_scales(self.vehicle.n_thrusters)
+
+    def with_plant(self, plant: PlantSection) -> SimConfig:
+        """This plant varied further by ``plant`` (scales multiply, see `PlantSection.then`).
+
+        Raises:
+            SimConfigError: naming ``plant.<key>`` of this config's source (a negative volume,
+                not one thrust scale per thruster).
+        """
+        body, thrusters = _varied(self.source, self.body, self.thrusters, plant,
+                                  self.vehicle.n_thrusters)
+        return dataclasses.replace(self, body=body, thrusters=thrusters,
+                                   plant=self.plant.then(plant))
+
+
+def _varied(path: str, body: BodyParameters, thrusters: ThrusterModelConfig,
+            plant: PlantSection, n_thrusters: int) -> tuple[BodyParameters, ThrusterModelConfig]:
+    """The body and thruster model ``plant`` makes of these; errors name ``plant.<key>``."""
+    try:
+        varied = plant.vary_body(body)
+    except ValueError as exc:
+        key, value = ("buoyancy_n", plant.buoyancy_n) if plant.buoyancy_n is not None else (
+            "mass_scale", plant.mass_scale)
+        raise SimConfigError(path, f"plant.{key}", str(exc), value) from exc
+    try:
+        plant.thrust_scales(n_thrusters)
+    except ValueError as exc:
+        raise SimConfigError(path, "plant.thrust_scale_by_thruster", str(exc),
+                             plant.thrust_scale_by_thruster) from exc
+    if plant.thrust_time_constant_s is not None:
+        thrusters = dataclasses.replace(thrusters,
+                                        time_constant_s=plant.thrust_time_constant_s)
+    return varied, thrusters
 
 
 def _load_vehicle(raw: dict[Any, Any], path: str) -> Vehicle:
@@ -142,8 +193,9 @@ def parse_sim_config(raw: object, path: str, vehicle: Vehicle | None = None) -> 
         parsed.thrusters.supply_voltage_v)
     battery = battery_schedule(parsed.battery, path, default_v,
                                vehicle.curve_table.voltage_range_v)
-    return SimConfig(path, vehicle, body, parsed.thrusters, parsed.timing, parsed.initial,
-                     parsed.autopilot, battery)
+    body, thrusters = _varied(path, body, parsed.thrusters, parsed.plant, vehicle.n_thrusters)
+    return SimConfig(path, vehicle, body, thrusters, parsed.timing, parsed.initial,
+                     parsed.autopilot, battery, parsed.plant)
 
 
 def check_rates(timing: TimingConfig, path: str, key: str) -> None:

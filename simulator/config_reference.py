@@ -22,7 +22,8 @@ edit by hand. Every key is optional except `vehicle` and `body`; an unknown key,
 a value out of bounds stops the simulator with one line naming the file, the key and the value.
 Relative paths are relative to the file's directory. Beyond each key: every DOF has some linear
 or quadratic damping, `timing.telemetry_rate_hz` divides `timing.physics_rate_hz` a whole number
-of times and the initial pitch is within ±80°.
+of times, the initial pitch is within ±80°, the `plant:` variation leaves a positive volume and
+`plant.thrust_scale_by_thruster` gives one scale per thruster of the vehicle file.
 """
 
 

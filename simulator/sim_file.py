@@ -3,15 +3,17 @@
 Each field carries its type, default, bounds and description (pydantic dataclasses, the value
 types of `allocator.declare`); the same declarations validate the file and render
 `docs/sim-config-reference.md` (`simulator.config_reference`). `ThrusterModelConfig`,
-`TimingConfig`, `InitialState` and `AutopilotConfig` are the sections the simulation runs with
-(validated when built in code too); `BodySection` becomes the model's
-`simulator.dynamics.BodyParameters`. What one key cannot say (some damping on every DOF, the
-telemetry period a whole number of integration steps, the pitch away from ±90°) is checked by
-`simulator.config.parse_sim_config` after them.
+`TimingConfig`, `InitialState`, `AutopilotConfig` and `PlantSection` are the sections the
+simulation runs with (validated when built in code too); `BodySection` becomes the model's
+`simulator.dynamics.BodyParameters`, which `PlantSection.vary_body` varies. What one key cannot
+say (some damping on every DOF, the telemetry period a whole number of integration steps, the
+pitch away from ±90°, a plant variation that keeps the volume positive and gives one scale per
+thruster) is checked by `simulator.config.parse_sim_config` after them.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from collections.abc import Callable, Mapping
 from types import MappingProxyType
@@ -32,6 +34,7 @@ __all__ = [
     "BatterySection",
     "BodySection",
     "InitialState",
+    "PlantSection",
     "SimFile",
     "ThrusterModelConfig",
     "TimingConfig",
@@ -66,6 +69,7 @@ def _frozen(params: Mapping[str, float]) -> Mapping[str, float]:
 
 
 _NonNegative = Annotated[Real, Field(ge=0.0)]
+_Scale = Annotated[Real, Field(gt=0.0)]
 Triple = Annotated[tuple[Real, Real, Real], BeforeValidator(_list_of(3))]
 _Inertia = Annotated[tuple[Annotated[Real, Field(ge=1e-9)], Annotated[Real, Field(ge=1e-9)],
                            Annotated[Real, Field(ge=1e-9)]], BeforeValidator(_list_of(3))]
@@ -110,6 +114,95 @@ class ThrusterModelConfig:
                                   description="first-order lag of each thruster's thrust, s")
     supply_voltage_v: Real | None = Field(default=None, gt=0.0, description=(
         "voltage the thrust curve is read at, V; null: the vehicle file's supply voltage"))
+
+
+@pydantic.dataclasses.dataclass(frozen=True, config=SECTION)
+class PlantSection:
+    """Variations of the body and the thrusters, for flying a controller on plants it was not
+    tuned on: multipliers of the body's coefficients and of the thrust (all 1: the file as
+    given), a net buoyancy and a thruster lag replacing the file's. Varied again in code
+    (`SimConfig.with_plant`), the scales multiply."""
+
+    mass_scale: _Scale = Field(default=1.0, description=(
+        "multiplies the rigid-body mass; the volume follows, so that the net buoyancy stays "
+        "the body's (unless buoyancy_n is given)"))
+    added_mass_scale: _Scale = Field(default=1.0, description=(
+        "multiplies the linear added mass (X Y Z)"))
+    inertia_scale: _Scale = Field(default=1.0, description=(
+        "multiplies the moments of inertia and the rotational added mass (K M N)"))
+    damping_scale: _Scale = Field(default=1.0, description=(
+        "multiplies every linear and quadratic damping coefficient"))
+    thrust_scale: _Scale = Field(default=1.0, description=(
+        "multiplies every thruster's thrust (the same PWM pushes this much harder)"))
+    thrust_scale_by_thruster: tuple[_Scale, ...] | None = Field(default=None, description=(
+        "one more multiplier per thruster, in the vehicle file's order, on top of "
+        "thrust_scale; null: none"))
+    buoyancy_n: Real | None = Field(default=None, description=(
+        "net buoyancy B - W, N (positive floats): the volume is set for it; null: the body's"))
+    thrust_time_constant_s: Annotated[Real, Field(ge=0.0)] | None = Field(
+        default=None, description="replaces thrusters.time_constant_s, s; null: that key")
+
+    def vary_body(self, body: BodyParameters) -> BodyParameters:
+        """``body`` varied by this section.
+
+        Raises:
+            ValueError: the buoyancy asked for (or kept) needs a negative volume.
+        """
+        mass = body.mass_kg * self.mass_scale
+        rho_g = body.rho_kg_m3 * body.g_m_s2
+        if self.buoyancy_n is None:  # the net buoyancy kept: the volume follows the mass
+            volume = body.volume_m3 + (mass - body.mass_kg) / body.rho_kg_m3
+        else:
+            volume = (mass * body.g_m_s2 + self.buoyancy_n) / rho_g
+        if volume < 0.0:
+            raise ValueError(f"leaves a negative volume ({volume:.4g} m³ for a mass of "
+                             f"{mass:.4g} kg)")
+        lin, rot = self.added_mass_scale, self.inertia_scale
+        a = body.added_mass
+        inertia = body.inertia_cg_kg_m2
+        return dataclasses.replace(
+            body, mass_kg=mass, volume_m3=volume,
+            inertia_cg_kg_m2=(inertia[0] * rot, inertia[1] * rot, inertia[2] * rot),
+            added_mass=(a[0] * lin, a[1] * lin, a[2] * lin, a[3] * rot, a[4] * rot, a[5] * rot),
+            damping_linear=_scaled(body.damping_linear, self.damping_scale),
+            damping_quadratic=_scaled(body.damping_quadratic, self.damping_scale))
+
+    def thrust_scales(self, n_thrusters: int) -> tuple[float, ...]:
+        """The multiplier of each of ``n_thrusters`` thrusters.
+
+        Raises:
+            ValueError: thrust_scale_by_thruster gives another number of scales.
+        """
+        each = self.thrust_scale_by_thruster or (1.0,) * n_thrusters
+        if len(each) != n_thrusters:
+            raise ValueError(f"must give one scale per thruster ({n_thrusters})")
+        return tuple(self.thrust_scale * s for s in each)
+
+    def then(self, later: PlantSection) -> PlantSection:
+        """This variation followed by ``later``: scales multiply, ``later``'s buoyancy and
+        time constant replace these when given. ``later.vary_body(self.vary_body(b))`` is
+        ``self.then(later).vary_body(b)``."""
+        mine, theirs = self.thrust_scale_by_thruster, later.thrust_scale_by_thruster
+        if mine is not None and theirs is not None and len(mine) != len(theirs):
+            raise ValueError("thrust_scale_by_thruster: the two give different numbers of scales")
+        each = mine if theirs is None else theirs if mine is None else tuple(
+            a * b for a, b in zip(mine, theirs, strict=True))
+        return PlantSection(
+            mass_scale=self.mass_scale * later.mass_scale,
+            added_mass_scale=self.added_mass_scale * later.added_mass_scale,
+            inertia_scale=self.inertia_scale * later.inertia_scale,
+            damping_scale=self.damping_scale * later.damping_scale,
+            thrust_scale=self.thrust_scale * later.thrust_scale,
+            thrust_scale_by_thruster=each,
+            buoyancy_n=self.buoyancy_n if later.buoyancy_n is None else later.buoyancy_n,
+            thrust_time_constant_s=self.thrust_time_constant_s
+            if later.thrust_time_constant_s is None else later.thrust_time_constant_s)
+
+
+def _scaled(values: tuple[float, ...], k: float) -> tuple[float, float, float, float, float,
+                                                          float]:
+    v = tuple(x * k for x in values)
+    return (v[0], v[1], v[2], v[3], v[4], v[5])
 
 
 @pydantic.dataclasses.dataclass(frozen=True, config=SECTION)
@@ -184,6 +277,7 @@ class SimFile:
         "the vehicle file the daemon allocates for, relative to this file"))
     body: BodySection
     thrusters: ThrusterModelConfig = Field(default_factory=ThrusterModelConfig)
+    plant: PlantSection = Field(default_factory=PlantSection)
     battery: BatterySection | None = Field(default=None, description=(
         "absent: a constant supply at thrusters.supply_voltage_v"))
     timing: TimingConfig = Field(default_factory=TimingConfig)

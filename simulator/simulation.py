@@ -77,7 +77,8 @@ class Simulation:
         self.model = SixDofModel(config.body)
         self.battery = config.battery_schedule
         self.thrusters = ThrusterBank(
-            config.vehicle, config.thrusters.time_constant_s, self.battery.voltage_v(0.0)
+            config.vehicle, config.thrusters.time_constant_s, self.battery.voltage_v(0.0),
+            config.thrust_scales,
         )
         if outputs is None:
             timeout_s = config.timing.override_timeout_s if override_timeout_s is None else (

@@ -11,12 +11,17 @@ spin-up is a first-order lag, integrated exactly for a command held over each st
 
     f[k+1] = f[k] + (f_cmd - f[k]) · (1 - exp(-dt / T))
 
+A thrust scale per thruster (the sim file's ``plant:`` variation; 1 by default) multiplies the
+curve's thrust: a plant whose thrusters push harder or softer per PWM than the curve the
+allocator inverts.
+
 The body wrench is ``tau = B f`` with the vehicle's effectiveness matrix ``Vehicle.B``.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -32,10 +37,18 @@ class ThrusterBank:
     """All thrusters of one vehicle, with their lagged thrust (N) as state."""
 
     def __init__(
-        self, vehicle: Vehicle, time_constant_s: float, supply_voltage_v: float | None = None
+        self, vehicle: Vehicle, time_constant_s: float, supply_voltage_v: float | None = None,
+        thrust_scale: float | Sequence[float] = 1.0,
     ) -> None:
+        """``thrust_scale``: one multiplier of the curve's thrust for all, or one per thruster."""
         if not (math.isfinite(time_constant_s) and time_constant_s >= 0.0):
             raise ValueError(f"time_constant_s must be >= 0, got {time_constant_s!r}")
+        scale = np.asarray(thrust_scale, dtype=np.float64)
+        if scale.ndim == 0:
+            scale = np.full(vehicle.n_thrusters, float(scale))
+        if scale.shape != (vehicle.n_thrusters,) or not np.all(np.isfinite(scale) & (scale > 0.0)):
+            raise ValueError(f"thrust_scale must be one or {vehicle.n_thrusters} finite numbers "
+                             f"> 0, got {thrust_scale!r}")
         self.vehicle = vehicle
         self.time_constant_s = time_constant_s
         self.supply_voltage_v = (
@@ -43,6 +56,7 @@ class ThrusterBank:
         )
         self.channels: tuple[int, ...] = tuple(t.channel for t in vehicle.thrusters)
         self._reversed = np.array([t.reversed for t in vehicle.thrusters], dtype=bool)
+        self.thrust_scale: Vector = scale
         self._b: Vector = np.asarray(vehicle.B, dtype=np.float64)
         self._thrust_n: Vector = np.zeros(vehicle.n_thrusters, dtype=np.float64)
 
@@ -74,7 +88,7 @@ class ThrusterBank:
             self.vehicle.pwm_min_us,
             self.vehicle.pwm_max_us,
         )
-        thrust = self._curve_thrust_n(pwm, self.supply_voltage_v)
+        thrust = self._curve_thrust_n(pwm, self.supply_voltage_v) * self.thrust_scale
         return np.asarray(np.where(self._reversed, -thrust, thrust), dtype=np.float64)
 
     def _curve_thrust_n(self, pwm_us: Vector, voltage_v: float) -> Vector:
