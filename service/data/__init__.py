@@ -1,4 +1,5 @@
-"""The files the package ships: the BlueROV2 vehicles, the T200 table, example configurations.
+"""The files the package ships: the BlueROV2 vehicles, the T200 table, example configurations,
+and ArduPilot SITL's submarine as a simulated plant (its geometry, thrust table and sim file).
 
 The repository's ``config/`` holds the same files as the template for ``/etc`` (a test checks
 that they agree); code that needs a default finds them here with `importlib.resources`, so an
@@ -21,6 +22,10 @@ SHIPPED_FILES = (
     "bluerov2_heavy.yaml",
     "daemon.yaml",
     "sim_bluerov2.yaml",
+    "sim_sitl_vectored.yaml",
+    "sitl-submarine-thrust.SOURCE.md",
+    "sitl-submarine-thrust.csv",
+    "sitl_vectored.yaml",
     "t200-performance-10-20V.csv",
     "t200-performance-10-20V.SOURCE.md",
 )
