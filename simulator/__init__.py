@@ -12,7 +12,7 @@ Layers, each usable alone:
 - :mod:`simulator.commands`: output stages; the PX4 flavour's held commands with a timeout.
 - :mod:`simulator.simulation`: the deterministic core combining the three.
 - :mod:`simulator.config`: the simulation YAML (hydrodynamics, timing, lag, the autopilot's
-  set-up), validated.
+  set-up, a ``plant:`` variation of the body and thrust), validated.
 - :mod:`simulator.ardusub`: ArduSub's rules (who it listens to, RC overrides and their hold,
   its mixer and joystick buttons, outputs by ``SERVOn_FUNCTION``, DO_SET_SERVO refusals,
   reboot) and the contract of our ``rovalloc.lua`` script; :mod:`simulator.lenient`: the PX4
@@ -34,6 +34,7 @@ from simulator.commands import ChannelCommands, HeldCommandOutputs, OutputStage,
 from simulator.config import (
     AutopilotConfig,
     InitialState,
+    PlantSection,
     SimConfig,
     ThrusterModelConfig,
     TimingConfig,
@@ -63,6 +64,7 @@ __all__ = [
     "ParamSpec",
     "ParamStore",
     "ParamType",
+    "PlantSection",
     "RcReceiver",
     "ScriptModel",
     "SimAutopilot",
