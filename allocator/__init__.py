@@ -8,7 +8,7 @@ an :class:`Allocator` with the stage-1 and stage-2 methods, call :meth:`Allocato
 from allocator.allocation import Allocation, BatchAllocation
 from allocator.allocator import Allocator, effective_bounds
 from allocator.errors import AllocatorError, VehicleConfigError
-from allocator.geometry import DOF_INDEX, DOF_NAMES, Subsystem, Thruster, Vehicle
+from allocator.geometry import DOF_INDEX, DOF_NAMES, Subsystem, Thruster, Vehicle, VehicleDynamics
 from allocator.modes import DirectionPolicy, Distribution, Feasibility
 from allocator.thruster_curve import CurveAtVoltage, ThrusterCurve
 from allocator.vehicle_config import load_thruster_curve, load_vehicle
@@ -29,6 +29,7 @@ __all__ = [
     "ThrusterCurve",
     "Vehicle",
     "VehicleConfigError",
+    "VehicleDynamics",
     "effective_bounds",
     "load_thruster_curve",
     "load_vehicle",

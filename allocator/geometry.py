@@ -13,7 +13,8 @@ from allocator.effectiveness import effectiveness_matrix, subsystem_matrix
 from allocator.errors import VehicleConfigError
 from allocator.thruster_curve import ThrusterCurve
 
-__all__ = ["DOF_INDEX", "DOF_NAMES", "Subsystem", "Thruster", "Vehicle", "validate_vehicle"]
+__all__ = ["DOF_INDEX", "DOF_NAMES", "Subsystem", "Thruster", "Vehicle", "VehicleDynamics",
+           "validate_vehicle"]
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -69,6 +70,17 @@ class Subsystem:
         return tuple(DOF_NAMES[i] for i in self.dofs)
 
 
+@dataclass(frozen=True)
+class VehicleDynamics:
+    """Rigid and added inertia of the vehicle (the vehicle file's ``dynamics``), for the pilot
+    assists' loop design; the allocation itself never uses it."""
+
+    mass_kg: float
+    inertia_kg_m2: tuple[float, float, float]  # Ix, Iy, Iz about the centre of mass
+    added_mass: tuple[float, ...]  # -X_u̇, -Y_v̇, -Z_ẇ (kg), -K_ṗ, -M_q̇, -N_ṙ (kg·m²)
+    thruster_time_constant_s: float = 0.05
+
+
 @dataclass(frozen=True, eq=False, kw_only=True)
 class Vehicle:
     """A validated vehicle: geometry, thrust limits, subsystems and the thruster curve.
@@ -85,6 +97,7 @@ class Vehicle:
     pwm_max_us: int = 1900
     curve_table: ThrusterCurve
     source: str = "<memory>"
+    dynamics: VehicleDynamics | None = None  # None: the assists take the standard BlueROV2's
 
     @functools.cached_property
     def B(self) -> FloatArray:  # Fossen's symbol

@@ -20,7 +20,14 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from allocator.errors import AllocatorError, VehicleConfigError
-from allocator.geometry import DOF_INDEX, Subsystem, Thruster, Vehicle, validate_vehicle
+from allocator.geometry import (
+    DOF_INDEX,
+    Subsystem,
+    Thruster,
+    Vehicle,
+    VehicleDynamics,
+    validate_vehicle,
+)
 from allocator.thruster_curve import ThrusterCurve
 from allocator.yaml_loading import ConfigFileError, load_yaml_file, read_config_text
 
@@ -169,6 +176,9 @@ def load_vehicle(path: str | Path) -> Vehicle:
         pwm_max_us=parsed.pwm.max_us,
         curve_table=curve,
         source=src,
+        dynamics=None if parsed.dynamics is None else VehicleDynamics(
+            parsed.dynamics.mass_kg, parsed.dynamics.inertia_kg_m2,
+            tuple(parsed.dynamics.added_mass), parsed.dynamics.thruster_time_constant_s),
     )
     validate_vehicle(vehicle)
     return vehicle

@@ -23,8 +23,8 @@ from pydantic import AfterValidator, BeforeValidator, Field, TypeAdapter
 from allocator.declare import SECTION, Flag, Int, Real, Text
 from allocator.geometry import DOF_NAMES
 
-__all__ = ["DEFAULTABLE_KEYS", "VEHICLE_FILE", "PwmSection", "SubsystemEntry", "ThrusterEntry",
-           "VehicleFile"]
+__all__ = ["DEFAULTABLE_KEYS", "VEHICLE_FILE", "DynamicsSection", "PwmSection", "SubsystemEntry",
+           "ThrusterEntry", "VehicleFile"]
 
 
 def _vector3(value: object) -> tuple[float, float, float]:
@@ -49,7 +49,25 @@ def _dof(value: object) -> object:
     return value
 
 
+def _positive6(value: object) -> tuple[float, ...]:
+    ok = isinstance(value, list | tuple) and len(value) == 6 and all(
+        isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x) and x >= 0.0
+        for x in value)
+    if not ok:
+        raise ValueError("must be a list of 6 finite numbers >= 0")
+    assert isinstance(value, list | tuple)
+    return tuple(float(x) for x in value)
+
+
+def _positive3(value: tuple[float, float, float]) -> tuple[float, float, float]:
+    if min(value) <= 0.0:
+        raise ValueError("must be 3 numbers > 0")
+    return value
+
+
 Vector3 = Annotated[tuple[float, float, float], BeforeValidator(_vector3)]
+Positive3 = Annotated[Vector3, AfterValidator(_positive3)]
+Positive6 = Annotated[tuple[float, ...], BeforeValidator(_positive6)]
 Direction = Annotated[Vector3, AfterValidator(_unit)]
 DofLetter = Annotated[str, BeforeValidator(_dof)]
 
@@ -95,6 +113,19 @@ class SubsystemEntry:
     thrusters: tuple[Text, ...] = Field(min_length=1, description="its thrusters, by name")
 
 
+@pydantic.dataclasses.dataclass(frozen=True, config=SECTION)
+class DynamicsSection:
+    """What the pilot assists' loops are designed on (docs/assist.md §2): how much the vehicle
+    resists being accelerated. Without it the assists take the standard BlueROV2's figures."""
+
+    mass_kg: Real = Field(gt=0.0, description="mass in air, kg")
+    inertia_kg_m2: Positive3 = Field(description="Ix, Iy, Iz about the centre of mass, kg·m²")
+    added_mass: Positive6 = Field(description=(
+        "added mass magnitudes -X_u̇, -Y_v̇, -Z_ẇ (kg), -K_ṗ, -M_q̇, -N_ṙ (kg·m²)"))
+    thruster_time_constant_s: Real = Field(default=0.05, ge=0.0, le=1.0, description=(
+        "the thrusters' first-order spin-up time constant, s"))
+
+
 @pydantic.dataclasses.dataclass(frozen=True, config=SECTION, kw_only=True)
 class VehicleFile:
     """The file itself: what a vehicle file may hold."""
@@ -112,6 +143,8 @@ class VehicleFile:
     thrusters: tuple[ThrusterEntry, ...] = Field(min_length=1, description="the thrusters")
     subsystems: tuple[SubsystemEntry, ...] = Field(
         min_length=1, description="the allocation subsystems")
+    dynamics: DynamicsSection | None = Field(default=None, description=(
+        "mass, inertia and added mass for the assists' loop design (optional)"))
 
 
 VEHICLE_FILE = TypeAdapter(VehicleFile)

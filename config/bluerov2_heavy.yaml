@@ -41,3 +41,13 @@ subsystems:
     dofs: [X, Y, Z, K, M, N]
     thrusters: [front_right, front_left, rear_right, rear_left,
                 vertical_front_right, vertical_front_left, vertical_rear_right, vertical_rear_left]
+
+# What the pilot assists' loops are designed on (docs/assist.md §2), the hydrodynamic set of
+# config/sim_bluerov2.yaml: von Benzon et al. (2022), J. Mar. Sci. Eng. 10(12):1898, Table A1
+# (identified on the BlueROV2 Heavy, the same hull and fairing). A vehicle that is heavier,
+# lighter or carries a payload gives its own figures here and gets the same closed loops.
+dynamics:
+  mass_kg: 13.5
+  inertia_kg_m2: [0.26, 0.23, 0.37]
+  added_mass: [6.36, 7.12, 18.68, 0.189, 0.135, 0.222]
+  thruster_time_constant_s: 0.05   # the simulator's spin-up lag (config/sim_bluerov2.yaml)

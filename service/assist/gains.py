@@ -6,9 +6,12 @@ produce forces and moments directly (our allocator takes a wrench), so the gains
 wrench units, unlike ArduSub's, which produce normalised motor commands; ``docs/assist.md``
 compares the two.
 
-The defaults were tuned on the project's simulator (``config/sim_bluerov2.yaml`` made 4.9 N
-positively buoyant, control at 50 Hz, ATTITUDE at 50 Hz, depth at 25 Hz) against the targets of
-``docs/assist.md``; the figures measured with them are in that document.
+The loop gains are designed, not fitted: :func:`service.assist.design.reference_design` applied
+to the standard BlueROV2's dynamics at the nominal sensing (ATTITUDE 50 Hz, depth 25 Hz, 5 ms
+latency, 50 Hz output), rounded to three figures (a test keeps them equal). They are the gains
+of that reference vehicle; the controller multiplies them by
+:func:`~service.assist.design.gain_scales` for a vehicle file with other ``dynamics``. Margins
+and the figures measured with them: ``docs/assist.md`` §2 and §4.
 
 ``PARAM_IDS`` names each gain as a MAVLink parameter (at most 16 characters) so the daemon can
 expose them; :meth:`AssistGains.from_params` builds a validated set from such values.
@@ -36,6 +39,12 @@ class AxisGains:
     i_max: float  # bound of the integral term, output units
     out_max: float  # bound of the loop's output, output units
 
+    def scaled(self, factor: float) -> AxisGains:
+        """kp, ki, kd times ``factor`` (a vehicle with ``factor`` times the inertia, see
+        :func:`service.assist.design.gain_scales`); the bounds are thrust, not scaled."""
+        return AxisGains(self.kp * factor, self.ki * factor, self.kd * factor, self.i_max,
+                         self.out_max)
+
 
 @dataclass(frozen=True)
 class AssistGains:
@@ -43,27 +52,27 @@ class AssistGains:
 
     # Depth, world frame, output a vertical force (positive down). ArduSub: PSC_POSZ_P 3.0 (1/s),
     # PSC_VELZ_P 8.0 (1/s), PSC_ACCZ_P 0.5, PSC_ACCZ_I 0.1 on a normalised throttle.
-    depth_kp_n_m: float = 400.0
-    depth_ki_n_ms: float = 400.0
-    depth_kd_ns_m: float = 130.0
+    depth_kp_n_m: float = 130.4
+    depth_ki_n_ms: float = 75.8
+    depth_kd_ns_m: float = 112.2
     depth_i_max_n: float = 40.0
     depth_out_max_n: float = 100.0
     # Roll and pitch, level at 0, output body moments K and M. ArduSub: ATC_ANG_RLL_P 6.0 (1/s)
     # then ATC_RAT_RLL_P 0.135, _I 0.09, _D 0.0036 on a normalised motor output.
-    roll_kp_nm_rad: float = 20.0
-    roll_ki_nm_rads: float = 20.0
-    roll_kd_nms_rad: float = 5.0
+    roll_kp_nm_rad: float = 4.83
+    roll_ki_nm_rads: float = 4.57
+    roll_kd_nms_rad: float = 2.55
     roll_i_max_nm: float = 4.0
     roll_out_max_nm: float = 8.0
-    pitch_kp_nm_rad: float = 20.0
-    pitch_ki_nm_rads: float = 20.0
-    pitch_kd_nms_rad: float = 5.0
+    pitch_kp_nm_rad: float = 3.93
+    pitch_ki_nm_rads: float = 3.72
+    pitch_kd_nms_rad: float = 2.07
     pitch_i_max_nm: float = 4.0
     pitch_out_max_nm: float = 8.0
     # Heading, output body moment N. ArduSub: ATC_ANG_YAW_P 6.0, ATC_RAT_YAW_P 0.18, _I 0.018.
-    yaw_kp_nm_rad: float = 30.0
-    yaw_ki_nm_rads: float = 10.0
-    yaw_kd_nms_rad: float = 8.0
+    yaw_kp_nm_rad: float = 6.37
+    yaw_ki_nm_rads: float = 6.03
+    yaw_kd_nms_rad: float = 3.36
     yaw_i_max_nm: float = 4.0
     yaw_out_max_nm: float = 15.0
     yaw_rate_ff_nms_rad: float = 1.0  # feed-forward of the commanded yaw rate

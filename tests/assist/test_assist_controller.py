@@ -225,10 +225,10 @@ def test_new_gains_apply_and_keep_the_integrators() -> None:
         b.step(depth_m=1.9)
     before, old = b.out.integrators[0], b.out.tau_correction[2]
     assert before > 1.0
-    b.ctl.set_gains(AssistGains(depth_kp_n_m=100.0))
+    b.ctl.set_gains(AssistGains(depth_kp_n_m=30.0))
     corr = b.step(depth_m=1.9)
     assert b.out.integrators[0] >= before  # kept, still integrating the same error
-    assert corr[2] < old - 0.09 * (AssistGains().depth_kp_n_m - 100.0)  # the new P is in force
+    assert corr[2] < old - 0.09 * (AssistGains().depth_kp_n_m - 30.0)  # the new P is in force
 
 
 def test_sticks_from_raw_manual_control() -> None:
