@@ -49,11 +49,29 @@ from dataclasses import dataclass
 from allocator import VehicleDynamics
 from service.assist.errors import AssistError
 
-__all__ = ["ATTITUDE_TIMING", "AXES", "DEPTH_TIMING", "GAIN_MARGIN_DB", "GAIN_REDUCTION_DB",
-           "I_ZERO_RATIO", "P_ZERO_RATIO", "PHASE_MARGIN_DEG", "REFERENCE_DYNAMICS", "AxisPlant",
-           "LoopTiming", "Margins", "PidDesign", "axis_inertias", "axis_plants", "design_axis",
-           "gain_scales", "gains_for_crossover", "loop_margins", "loop_transfer",
-           "reference_design"]
+__all__ = [
+    "ATTITUDE_TIMING",
+    "AXES",
+    "DEPTH_TIMING",
+    "GAIN_MARGIN_DB",
+    "GAIN_REDUCTION_DB",
+    "I_ZERO_RATIO",
+    "PHASE_MARGIN_DEG",
+    "P_ZERO_RATIO",
+    "REFERENCE_DYNAMICS",
+    "AxisPlant",
+    "LoopTiming",
+    "Margins",
+    "PidDesign",
+    "axis_inertias",
+    "axis_plants",
+    "design_axis",
+    "gain_scales",
+    "gains_for_crossover",
+    "loop_margins",
+    "loop_transfer",
+    "reference_design",
+]
 
 P_ZERO_RATIO = 3.0  # kp = kd·ω_c / P_ZERO_RATIO
 I_ZERO_RATIO = 6.0  # ki = kp·ω_c / I_ZERO_RATIO

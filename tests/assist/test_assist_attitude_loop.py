@@ -23,7 +23,8 @@ def test_heading_drifts_under_2_degrees_in_60_s_of_full_surge_and_sway() -> None
     start = heading_unwrapped(loop.trace)[-1]
     span = loop.run(60.0, x=1000, y=1000)
     heading = heading_unwrapped(loop.trace)[span]
-    # 1.4° measured; 0.5° with the gains of before, which had 21° of phase margin (docs/assist.md §2)
+    # 1.4° measured; 0.5° with the gains of before, which had 21° of phase margin
+    # (docs/assist.md §2)
     assert math.degrees(np.abs(heading - start).max()) <= 2.0
     travelled = loop.sim.eta[:2]
     assert np.hypot(*travelled) > 20.0  # it did fly, diagonally, at over 0.3 m/s
