@@ -34,10 +34,10 @@ __all__ = ["TELEMETRY_INTERVALS_US", "Attitude", "DepthSource", "EstimateSnapsho
            "VehicleEstimate"]
 
 #: What to ask the autopilot for, as (MAVLink message id, interval in µs) for
-#: MAV_CMD_SET_MESSAGE_INTERVAL: ATTITUDE (30) at 50 Hz, SCALED_PRESSURE2 (137) at 25 Hz,
-#: GLOBAL_POSITION_INT (33) at 5 Hz as the second depth source. ArduSub's defaults (SRn_EXTRA1
-#: 10 Hz, SRn_RAW_SENS 2 Hz, SRn_POSITION 3 Hz) are too slow for the loops.
-TELEMETRY_INTERVALS_US: tuple[tuple[int, int], ...] = ((30, 20_000), (137, 40_000), (33, 200_000))
+#: MAV_CMD_SET_MESSAGE_INTERVAL: ATTITUDE (30) at 50 Hz, GLOBAL_POSITION_INT (33) at 25 Hz (the
+#: EKF depth ArduSub's own depth hold flies on), SCALED_PRESSURE2 (137) at 5 Hz as the stand-in.
+#: ArduSub's defaults (SRn_EXTRA1 10 Hz, SRn_POSITION 3 Hz, SRn_RAW_SENS 2 Hz) are too slow.
+TELEMETRY_INTERVALS_US: tuple[tuple[int, int], ...] = ((30, 20_000), (33, 40_000), (137, 200_000))
 
 _ANGLE_SLACK_RAD = 1e-3  # float32 on the wire: a yaw of pi may read a hair above it
 
@@ -55,7 +55,10 @@ class SensingConfig:
     body_rate_max_rad_s: float = 35.0  # 2000 °/s, a gyro's full scale
     depth_rate_max_m_s: float = 10.0  # faster depth changes are sensor faults
     tracker_time_constant_s: float = 0.04  # alpha = 1 − exp(−dt/T) per sample (beta follows)
-    offset_gain: float = 0.1  # low-pass of the pressure − relative-altitude offset
+    offset_gain: float = 0.1  # low-pass of the offset between the two depth sources
+    # True: the autopilot's EKF depth (GLOBAL_POSITION_INT relative_alt) leads and the pressure
+    # sensor stands in for it; False: the pressure sensor (SCALED_PRESSURE2) leads.
+    prefer_relative_alt: bool = True
 
     def __post_init__(self) -> None:
         for name in ("stale_timeout_s", "water_density_kg_m3", "g_m_s2", "surface_pressure_hpa",
@@ -219,13 +222,16 @@ class VehicleEstimate:
             return False
         self.accepted[name] += 1
         self._last[source] = (time_s, depth_m)
-        if source is DepthSource.RELATIVE_ALT:
+        lead, stand_in = ((DepthSource.RELATIVE_ALT, DepthSource.PRESSURE)
+                          if cfg.prefer_relative_alt
+                          else (DepthSource.PRESSURE, DepthSource.RELATIVE_ALT))
+        if source is stand_in:
             # Hand over after half the staleness limit, so depth never lapses in between.
-            if self._fresh(DepthSource.PRESSURE, time_s, 0.5 * cfg.stale_timeout_s):
+            if self._fresh(lead, time_s, 0.5 * cfg.stale_timeout_s):
                 gap = self._tracker.predict(time_s) - depth_m
                 self._offset_m = gap if self._offset_m is None else (
                     self._offset_m + cfg.offset_gain * (gap - self._offset_m))
-                return True  # the pressure sensor feeds the tracker
+                return True  # the leading source feeds the tracker
             depth_m += self._offset_m or 0.0
         restart = self._source is None or not self._fresh_tracker(time_s)
         self._tracker.update(time_s, depth_m, restart)

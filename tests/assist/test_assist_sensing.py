@@ -90,7 +90,7 @@ def test_tracker_measures_a_descent_rate() -> None:
 
 def test_relative_alt_takes_over_without_a_jump_when_pressure_stops() -> None:
     # The EKF's height is referenced to home, the pressure to the surface: 0.3 m apart.
-    est = VehicleEstimate()
+    est = VehicleEstimate(SensingConfig(prefer_relative_alt=False))
     t = 0.0
     for k in range(100):
         t = 0.04 * k
@@ -105,6 +105,27 @@ def test_relative_alt_takes_over_without_a_jump_when_pressure_stops() -> None:
         snap = est.snapshot(now)
         assert snap.depth_source is DepthSource.RELATIVE_ALT
         assert snap.depth_m == pytest.approx(2.0, abs=0.01)
+
+
+def test_by_default_the_ekf_depth_leads_and_pressure_stands_in_without_a_jump() -> None:
+    # ArduSub's own depth hold flies on the EKF; a noisy second barometer (SITL's SCALED_PRESSURE2
+    # carries ±0.2 m) must not lead while the EKF depth is fresh.
+    est = VehicleEstimate()
+    t = 0.0
+    for k in range(100):
+        t = 0.04 * k
+        est.feed_relative_alt(t, -2000.0)
+        est.feed_pressure(t, hpa_at(2.3 + (0.2 if k % 2 else -0.2)))
+    snap = est.snapshot(t)
+    assert snap.depth_source is DepthSource.RELATIVE_ALT
+    assert snap.depth_m == pytest.approx(2.0, abs=1e-6)
+    for k in range(1, 10):  # EKF depth gone: the pressure, shifted by the learnt offset
+        now = t + 0.2 * k
+        assert est.feed_pressure(now, hpa_at(2.3))
+        snap = est.snapshot(now)
+        # handed over once the EKF depth is half the staleness limit old
+        assert snap.depth_source is (DepthSource.PRESSURE if k >= 2 else DepthSource.RELATIVE_ALT)
+        assert snap.depth_m == pytest.approx(2.0, abs=0.05)
 
 
 def test_attitude_is_carried_forward_to_now_and_wrapped() -> None:
@@ -130,7 +151,7 @@ def test_telemetry_requests_name_the_messages_the_estimate_reads() -> None:
 
     requested = dict(TELEMETRY_INTERVALS_US)
     assert requested[mavlink2.MAVLINK_MSG_ID_ATTITUDE] == 20_000  # 50 Hz
-    assert requested[mavlink2.MAVLINK_MSG_ID_SCALED_PRESSURE2] == 40_000  # 25 Hz
-    assert requested[mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT] == 200_000  # 5 Hz
+    assert requested[mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT] == 40_000  # 25 Hz, EKF
+    assert requested[mavlink2.MAVLINK_MSG_ID_SCALED_PRESSURE2] == 200_000  # 5 Hz, stand-in
     assert all(interval <= 1e6 * SensingConfig().stale_timeout_s / 2
                for interval in requested.values())  # two samples per staleness limit at least

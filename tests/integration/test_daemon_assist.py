@@ -30,8 +30,8 @@ def test_depth_hold_needs_a_depth_source_and_drops_when_it_goes_stale(
     daemon = start(ARMED)
     gcs = gcs_for(daemon)
     asked = autopilot.recv("COMMAND_LONG", 5.0,
-                           lambda m: m.command == SET_INTERVAL and m.param1 == 137)
-    assert asked is not None and asked.param2 == 40_000  # SCALED_PRESSURE2 at 25 Hz
+                           lambda m: m.command == SET_INTERVAL and m.param1 == 33)
+    assert asked is not None and asked.param2 == 40_000  # GLOBAL_POSITION_INT (EKF) at 25 Hz
 
     assert _set_mode(gcs, 2) == int(mavlink2.MAV_RESULT_DENIED)
     refused = gcs.recv("STATUSTEXT", 2.0, lambda m: "refused" in m.text)
