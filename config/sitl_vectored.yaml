@@ -36,3 +36,12 @@ thrusters:
 subsystems:
   - {name: horizontal, dofs: [X, Y, N], thrusters: [front_right, front_left, rear_right, rear_left]}
   - {name: vertical, dofs: [Z, K], thrusters: [vertical_right, vertical_left]}
+
+# SITL's body as the assists' loop design reads it (docs/assist.md §2), the figures of
+# sim_sitl_vectored.yaml: thrust and drag divided by 10.5 kg, 0.268 kg·m² on every axis, no
+# added mass, no motor lag.
+dynamics:
+  mass_kg: 10.5
+  inertia_kg_m2: [0.268, 0.268, 0.268]
+  added_mass: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+  thruster_time_constant_s: 0.0
