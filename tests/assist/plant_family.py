@@ -14,6 +14,7 @@ Flown by ``bench/assist_family.py`` through ``tests.assist.manoeuvres``.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -55,6 +56,7 @@ class PlantCase:
 
 
 _SLOW_SENSING = Sensors(attitude_hz=10.0, depth_hz=5.0)
+_SITL_EKF = dataclasses.replace(SITL_SENSORS, depth_feed=DepthFeed.EKF)
 _FASTEST = PlantSection(mass_scale=0.5, added_mass_scale=0.5, inertia_scale=0.33,
                         thrust_scale=1.5, damping_scale=0.3)
 _SLOWEST = PlantSection(mass_scale=2.0, added_mass_scale=2.0, inertia_scale=3.0,
@@ -75,8 +77,11 @@ FAMILY: tuple[PlantCase, ...] = (
     PlantCase("latency_100ms", sensors=Sensors(latency_s=0.1)),
     PlantCase("att10_depth5", sensors=_SLOW_SENSING),
     PlantCase("sitl", sensors=SITL_SENSORS, sim_file=SITL_FILE),
-    PlantCase("sitl_ekf_5hz", sensors=Sensors(depth_hz=5.0, depth_noise_m=0.02,
-                                              depth_feed=DepthFeed.EKF), sim_file=SITL_FILE),
+    # SITL's depth through the EKF (GLOBAL_POSITION_INT), its barometer's noise unfiltered:
+    # at the daemon's 25 Hz request, and at 5 Hz
+    PlantCase("sitl_ekf", sensors=_SITL_EKF, sim_file=SITL_FILE),
+    PlantCase("sitl_ekf_5hz", sensors=dataclasses.replace(_SITL_EKF, depth_hz=5.0),
+              sim_file=SITL_FILE),
     # the corners: the fastest plant (light, strong thrust, low damping), the same heard late,
     # the slowest (heavy, weak thrust) heard seldom
     PlantCase("fastest", _FASTEST),
