@@ -192,19 +192,31 @@ def _free_udp_port() -> int:
 
 
 @contextmanager
-def booted_sitl(work: Path) -> Iterator[Sitl]:
-    """ArduSub SITL running our script in `work`, SERVO_OUTPUT_RAW at 200 Hz; stopped after."""
+def booted_sitl(work: Path, *, model: str = "vectored", defaults_name: str = "sub.parm",
+                install_script: bool = True) -> Iterator[Sitl]:
+    """ArduSub SITL running our script in `work`, SERVO_OUTPUT_RAW at 200 Hz; stopped after.
+
+    `model` is SITL's ``--model`` and `defaults_name` the defaults file beside
+    ``ARDUSUB_SITL_DEFAULTS`` (``sub-6dof.parm`` for ``vectored_6dof``: with ``sub.parm`` the
+    autopilot would stay on the vectored frame). Without `install_script` the script is neither
+    copied nor enabled, nor waited for: whoever uses the SITL installs it (``setup-autopilot``).
+    """
     binary, defaults = sitl_paths()
+    if defaults_name != defaults.name:
+        defaults = defaults.with_name(defaults_name)
+        if not defaults.is_file():
+            pytest.skip(f"no ArduSub defaults file at {defaults}")
     (work / "scripts").mkdir()
-    shutil.copy(SCRIPT, work / "scripts" / SCRIPT.name)
+    if install_script:
+        shutil.copy(SCRIPT, work / "scripts" / SCRIPT.name)
     ours = work / "scripting.parm"
     # SIM_RC_FAIL 1: no RC receiver, as on a BlueROV2 (SITL would otherwise feed one, whose
     # input ArduSub counts as the pilot's and whose 1500 µs replace an expired override).
-    ours.write_text("SCR_ENABLE 1\nSIM_RC_FAIL 1\n")
+    ours.write_text(("SCR_ENABLE 1\n" if install_script else "") + "SIM_RC_FAIL 1\n")
     peer = MavPeer(system=255, component=190)
     daemon_port = _free_udp_port()
     log_path = work / "sitl.log"
-    argv = [str(binary), "--model", "vectored", "--defaults", f"{defaults},{ours}", "-I0",
+    argv = [str(binary), "--model", model, "--defaults", f"{defaults},{ours}", "-I0",
             "--serial0", f"udpclient:127.0.0.1:{peer.port}",
             "--serial1", f"udpclient:127.0.0.1:{daemon_port}", "--serial2", "none"]
     with log_path.open("wb") as log:
@@ -213,8 +225,9 @@ def booted_sitl(work: Path) -> Iterator[Sitl]:
     sitl = Sitl(proc, peer, log_path, daemon_port)
     try:
         sitl.wait_for("HEARTBEAT", lambda m: m.get_srcSystem() == 1, 60.0)
-        sitl.wait_for("STATUSTEXT", lambda m: "rovalloc.lua" in m.text and "running" in m.text,
-                      60.0)
+        if install_script:
+            sitl.wait_for("STATUSTEXT",
+                          lambda m: "rovalloc.lua" in m.text and "running" in m.text, 60.0)
         assert sitl.command(MAV_CMD_SET_MESSAGE_INTERVAL, SERVO_OUTPUT_RAW, 5000) == 0
         yield sitl
     finally:
