@@ -1,0 +1,467 @@
+"""Assist flights on ArduSub SITL: the daemon's DEPTH HOLD / STABILIZE and ArduSub's own
+ALT_HOLD / STABILIZE, flown the same way and measured the same way on the same SITL.
+
+ArduSub SITL (``ARDUSUB_SITL``, sitl_link.py) is the plant. It dials two links: SERIAL0 to our
+ground-station peer (system 255), on which it streams what we measure, and SERIAL1 to the
+daemon. `rovalloc setup-autopilot --apply` (script mode, the daemon's own config) prepares it on
+the daemon's port before the daemon takes that port over, as on a vehicle.
+
+The pilot moves the sticks at 20 Hz (MANUAL_CONTROL from system 255): to the daemon's
+ground-station port when the daemon flies, straight to ArduSub when ArduSub flies. The pilot
+gain is 0.5 on both (the shipped ``pilot.gain.default``, ArduSub's ``JS_GAIN_DEFAULT``). Every
+figure comes from ArduSub's own telemetry on SERIAL0: depth from GLOBAL_POSITION_INT
+``relative_alt`` (the EKF's), attitude from ATTITUDE, outputs from SERVO_OUTPUT_RAW, each at
+50 Hz. The flight (`fly_assists`) is one sequence of manoeuvres, `Figures` what it measured.
+
+Real time at SITL speed-up 1: the daemon steps its loops on its own clock.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import select
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from tests.sitl.sitl_link import (
+    FORCE_ARM,
+    MAV_CMD_COMPONENT_ARM_DISARM,
+    MAV_CMD_DO_SET_MODE,
+    MAV_CMD_SET_MESSAGE_INTERVAL,
+    Sitl,
+    booted_sitl,
+)
+from tests.support.procs import REPO_ROOT, DaemonProcess, MavPeer, start_daemon
+
+__all__ = [
+    "FRAMES",
+    "TARGETS",
+    "Figures",
+    "Frame",
+    "Record",
+    "fly_ardusub",
+    "fly_daemon",
+    "plant",
+    "shortfalls",
+]
+
+DAEMON_COMPONENT = 191
+STABILIZE, DEPTH_HOLD, MANUAL = 0, 2, 19  # ArduSub's mode numbers, the daemon's too
+CENTRED = (0, 0, 500, 0)  # MANUAL_CONTROL x, y, z, r
+FORWARD = (1000, 0, 500, 0)
+FORWARD_YAW = (1000, 0, 500, 1000)
+FORWARD_SWAY = (1000, 1000, 500, 0)
+YAW = (0, 0, 500, 1000)
+DOWN = (0, 0, 0, 0)
+STICK_PERIOD_S = 0.05  # 20 Hz, a ground station's joystick rate
+STREAMS_US = {33: 20_000, 30: 20_000, 36: 20_000}  # GLOBAL_POSITION_INT, ATTITUDE, SERVO_OUT
+Z_ONLY = 0b0000_1101_1111_1011  # POSITION_TARGET_TYPEMASK: every field ignored but z
+FRAME_GLOBAL_RELATIVE_ALT_INT = 6
+PWM_LIMITS = (1100, 1900)
+PWM_LIMIT_TOL = 5
+BUOYANCY_STEP_N = 10.0
+DEPTH_STEP_M = 0.5
+
+# The issue's targets (m, deg, fraction), and how far the daemon may trail ArduSub's own.
+TARGETS: dict[str, float] = {
+    "hold_p2p_m": 0.04,
+    "forward_err_m": 0.05,
+    "forward_yaw_err_m": 0.05,
+    "buoyancy_err_m": 0.05,
+    "step_err_after_5s_m": 0.02,
+    "stabilize_tilt_deg": 2.0,
+    "stabilize_heading_drift_deg": 1.0,
+    "yaw_past_release_deg": 5.0,
+    "thrash_fraction": 0.01,
+}
+MARGIN = {"m": 0.02, "deg": 1.0}
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One SITL frame and the vehicle file the daemon allocates for."""
+
+    model: str
+    defaults_name: str
+    vehicle_file: Path
+    n_outputs: int
+
+
+FRAMES = {
+    "vectored": Frame("vectored", "sub.parm", REPO_ROOT / "config" / "bluerov2.yaml", 6),
+    "vectored_6dof": Frame("vectored_6dof", "sub-6dof.parm",
+                           REPO_ROOT / "config" / "bluerov2_heavy.yaml", 8),
+}
+
+
+@dataclass
+class Record:
+    """ArduSub's telemetry during one manoeuvre (times from its start, s)."""
+
+    depth: list[tuple[float, float]] = field(default_factory=list)  # (t, depth m, down +)
+    attitude: list[tuple[float, float, float, float]] = field(default_factory=list)  # rad
+    servos: list[tuple[float, tuple[int, ...]]] = field(default_factory=list)
+    acks: list[tuple[int, int]] = field(default_factory=list)  # (command, result)
+    modes: set[int] = field(default_factory=set)  # the pilot's HEARTBEAT custom_mode seen
+
+    def depths(self, after_s: float = 0.0) -> list[float]:
+        return [d for t, d in self.depth if t >= after_s]
+
+    def headings(self) -> list[float]:
+        """Yaw, unwrapped (rad)."""
+        out: list[float] = []
+        for _, _, _, psi in self.attitude:
+            if out:
+                psi = out[-1] + math.remainder(psi - out[-1], math.tau)
+            out.append(psi)
+        return out
+
+
+@dataclass
+class Figures:
+    """What one flight measured (m, m/s, deg, fraction); `None` where a manoeuvre failed."""
+
+    pilot: str
+    descent_rate_m_s: float | None = None
+    hold_p2p_m: float | None = None
+    thrash_fraction: float | None = None
+    forward_err_m: float | None = None
+    forward_yaw_err_m: float | None = None
+    buoyancy_err_m: float | None = None
+    step_err_after_5s_m: float | None = None
+    step_steady_err_m: float | None = None
+    step_overshoot_m: float | None = None
+    stabilize_tilt_deg: float | None = None
+    stabilize_heading_drift_deg: float | None = None
+    yaw_past_release_deg: float | None = None
+    notes: list[str] = field(default_factory=list)
+    # per manoeuvre: depth first/min/max/last (m), roll/pitch peak (deg), mean |output - 1500|
+    trace: dict[str, list[float]] = field(default_factory=dict)
+
+
+class Pilot:
+    """Where the sticks, modes and depth targets go; telemetry always comes from `sitl`."""
+
+    def __init__(self, sitl: Sitl, n_outputs: int, gcs: MavPeer | None = None) -> None:
+        self.sitl = sitl
+        self.n_outputs = n_outputs
+        self.gcs = gcs  # the daemon's ground-station port; None: ArduSub's own
+        self.target = (1, DAEMON_COMPONENT) if gcs is not None else (1, 1)
+        self._next_heartbeat = 0.0
+
+    @property
+    def _peer(self) -> MavPeer:
+        return self.gcs if self.gcs is not None else self.sitl.peer
+
+    def sticks(self, xyzr: tuple[int, int, int, int]) -> None:
+        self._peer.send(self._peer.mav.manual_control_encode(1, *xyzr, 0))
+        now = time.monotonic()
+        if self.gcs is not None and now >= self._next_heartbeat:
+            self._next_heartbeat = now + 1.0
+            self.gcs.send(self.gcs.mav.heartbeat_encode(6, 8, 0, 0, 4))
+
+    def command(self, command: int, *params: float) -> None:
+        args = [*params, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0][:7]
+        self._peer.send(self._peer.mav.command_long_encode(*self.target, command, 0, *args))
+
+    def set_sim_param(self, name: str, value: float) -> None:
+        """PARAM_SET to ArduSub, in flight (its PARAM_VALUE is not waited for)."""
+        peer = self.sitl.peer
+        peer.send(peer.mav.param_set_encode(1, 1, name.encode(), value, 9))
+
+    def depth_target(self, depth_m: float) -> None:
+        """SET_POSITION_TARGET_GLOBAL_INT, z only: alt (up) relative to home, the surface."""
+        self._peer.send(self._peer.mav.set_position_target_global_int_encode(
+            0, *self.target, FRAME_GLOBAL_RELATIVE_ALT_INT, Z_ONLY, 0, 0, -depth_m,
+            0, 0, 0, 0, 0, 0, 0, 0))
+
+    def fly(self, xyzr: tuple[int, int, int, int], duration_s: float,
+            first: Callable[[], object] | None = None) -> Record:
+        """Hold the sticks at `xyzr` for `duration_s` (after `first()`); ArduSub's telemetry."""
+        record = Record()
+        t0 = time.monotonic()
+        if first is not None:
+            first()
+        next_send = t0
+        deadline = t0 + duration_s
+        socks = [self.sitl.peer.sock] + ([self.gcs.sock] if self.gcs is not None else [])
+        while (now := time.monotonic()) < deadline:
+            if now >= next_send:
+                next_send += STICK_PERIOD_S
+                self.sticks(xyzr)
+            ready, _, _ = select.select(socks, [], [],
+                                        max(0.0, min(next_send, deadline) - time.monotonic()))
+            if self.gcs is not None and self.gcs.sock in ready:
+                for msg in self.gcs.read_datagram(0.0):
+                    if msg.get_type() == "COMMAND_ACK":
+                        record.acks.append((msg.command, msg.result))
+                    elif (msg.get_type() == "HEARTBEAT"
+                          and msg.get_srcComponent() == DAEMON_COMPONENT):
+                        record.modes.add(msg.custom_mode)
+            if self.sitl.peer.sock in ready:
+                for msg in self.sitl.read(0.0):
+                    self._take(msg, time.monotonic() - t0, record)
+        assert self.sitl.proc.poll() is None, f"SITL exited\n{self.sitl.console()[-3000:]}"
+        return record
+
+    def _take(self, msg: Any, t: float, record: Record) -> None:
+        kind = msg.get_type()
+        if kind == "GLOBAL_POSITION_INT" and abs(msg.relative_alt) < 100_000:
+            record.depth.append((t, -msg.relative_alt / 1000.0))
+        elif kind == "ATTITUDE":
+            record.attitude.append((t, msg.roll, msg.pitch, msg.yaw))
+        elif kind == "SERVO_OUTPUT_RAW" and msg.port == 0:
+            record.servos.append(
+                (t, tuple(getattr(msg, f"servo{n}_raw") for n in range(1, self.n_outputs + 1))))
+        elif kind == "COMMAND_ACK" and self.gcs is None:
+            record.acks.append((msg.command, msg.result))
+        elif (kind == "HEARTBEAT" and self.gcs is None and msg.get_srcSystem() == 1
+              and msg.get_srcComponent() == 1):
+            record.modes.add(msg.custom_mode)
+
+    def fly_in(self, mode: int, what: str, notes: list[str],
+               xyzr: tuple[int, int, int, int], duration_s: float,
+               first: Callable[[], object] | None = None) -> Record:
+        """`fly`, noting (and undoing) a drop out of `mode` during the manoeuvre `what`."""
+        record = self.fly(xyzr, duration_s, first)
+        if record.modes - {mode}:
+            notes.append(f"{what}: left mode {mode} (modes seen {sorted(record.modes)})")
+            self.set_mode(mode)
+        return record
+
+    def set_mode(self, mode: int, tries: int = 10) -> bool:
+        """MAV_CMD_DO_SET_MODE (custom mode `mode`), sticks centred meanwhile; accepted?"""
+        for _ in range(tries):
+            record = self.fly(CENTRED, 0.5,
+                              first=lambda: self.command(MAV_CMD_DO_SET_MODE, 1, mode))
+            results = [result for command, result in record.acks
+                       if command == MAV_CMD_DO_SET_MODE]
+            if results and results[0] == 0:
+                return True
+        return False
+
+
+def _worst(values: list[float], reference: float) -> float:
+    return max(abs(v - reference) for v in values)
+
+
+def _mean(values: list[float]) -> float:
+    return sum(values) / len(values)
+
+
+def _rate(samples: list[tuple[float, float]]) -> float:
+    """Least-squares slope of (t, value)."""
+    n = len(samples)
+    mt = sum(t for t, _ in samples) / n
+    mv = sum(v for _, v in samples) / n
+    num = sum((t - mt) * (v - mv) for t, v in samples)
+    den = sum((t - mt) ** 2 for t, _ in samples)
+    return num / den
+
+
+def _at_limit(outputs: tuple[int, ...]) -> bool:
+    return any(abs(pwm - limit) <= PWM_LIMIT_TOL for pwm in outputs for limit in PWM_LIMITS)
+
+
+def fly_assists(pilot: Pilot, figures: Figures, depth_mode: int) -> Figures:
+    """The manoeuvres, in order, filling `figures` (`depth_mode`: the depth-hold mode's number;
+    STABILIZE is 0 on both). A drop out of the mode is noted and the mode asked for again."""
+    notes = figures.notes
+
+    def fly(what: str, xyzr: tuple[int, int, int, int], duration_s: float,
+            first: Callable[[], object] | None = None, mode: int = depth_mode) -> Record:
+        record = pilot.fly_in(mode, what, notes, xyzr, duration_s, first)
+        depths = record.depths() or [math.nan]
+        tilt = max((max(abs(r), abs(p)) for _, r, p, _ in record.attitude), default=math.nan)
+        drive = [sum(abs(pwm - 1500) for pwm in out) / len(out) for _, out in record.servos]
+        figures.trace[f"{len(figures.trace):02d} {what}"] = [
+            round(v, 4) for v in (depths[0], min(depths), max(depths), depths[-1],
+                                  math.degrees(tilt), _mean(drive) if drive else math.nan)]
+        return record
+
+    def held(settle_s: float) -> float:
+        """Sticks centred for `settle_s`; the mean depth over its last second (m)."""
+        return _mean(fly("settle", CENTRED, settle_s).depths(after_s=settle_s - 1.0))
+
+    if not pilot.set_mode(depth_mode):
+        notes.append("depth-hold mode refused")
+        return figures
+    fly("engage", CENTRED, 2.0)
+    # 8. Full down stick: the descent rate once up to speed (the dive to working depth).
+    dive = fly("descent", DOWN, 6.0)
+    figures.descent_rate_m_s = _rate([(t, d) for t, d in dive.depth if t >= 3.0])
+    # 1. Sticks centred: depth peak to peak over 12 s; outputs at their limits.
+    fly("settle", CENTRED, 5.0)
+    hold = fly("hold", CENTRED, 12.0)
+    depths = hold.depths()
+    figures.hold_p2p_m = max(depths) - min(depths)
+    figures.thrash_fraction = (sum(_at_limit(out) for _, out in hold.servos)
+                               / max(1, len(hold.servos)))
+    # 2. Full forward, against the depth held over the last second.
+    figures.forward_err_m = _worst(fly("forward", FORWARD, 6.0).depths(),
+                                   _mean(hold.depths(after_s=11.0)))
+    # 3. Full forward + full yaw.
+    reference = held(5.0)
+    figures.forward_yaw_err_m = _worst(fly("forward+yaw", FORWARD_YAW, 6.0).depths(), reference)
+    # 4. SIM_BUOYANCY +10 N, then -10 N, sticks centred.
+    reference = held(6.0)
+    buoyancy_n = pilot.sitl.param("SIM_BUOYANCY")
+    errors = []
+    for value in (BUOYANCY_STEP_N, -BUOYANCY_STEP_N):
+        record = fly(f"buoyancy {value:+g} N", CENTRED, 6.0,
+                     first=functools.partial(pilot.set_sim_param, "SIM_BUOYANCY", value))
+        errors.append(_worst(record.depths(), reference))
+    pilot.sitl.param("SIM_BUOYANCY", buoyancy_n)
+    figures.buoyancy_err_m = max(errors)
+    # 5. A commanded depth 0.5 m deeper.
+    goal = held(6.0) + DEPTH_STEP_M
+    step = fly("commanded step", CENTRED, 8.0, first=lambda: pilot.depth_target(goal))
+    after = step.depths(after_s=5.0)
+    figures.step_err_after_5s_m = _worst(after, goal)
+    figures.step_steady_err_m = _mean(after) - goal
+    figures.step_overshoot_m = max(0.0, max(step.depths()) - goal)
+    # 6. STABILIZE: full forward + full sway.
+    if not pilot.set_mode(STABILIZE):
+        notes.append("STABILIZE refused")
+        return figures
+    psi0 = fly("settle", CENTRED, 3.0, mode=STABILIZE).attitude[-1][3]
+    run = fly("forward+sway", FORWARD_SWAY, 13.0, mode=STABILIZE)
+    figures.stabilize_tilt_deg = math.degrees(
+        max(max(abs(roll), abs(pitch)) for _, roll, pitch, _ in run.attitude))
+    figures.stabilize_heading_drift_deg = math.degrees(
+        max(abs(math.remainder(psi - psi0, math.tau)) for *_, psi in run.attitude))
+    # 7. Full yaw for 2 s, released.
+    fly("settle", CENTRED, 4.0, mode=STABILIZE)
+    fly("yaw", YAW, 2.0, mode=STABILIZE)
+    psi = fly("yaw release", CENTRED, 5.0, mode=STABILIZE).headings()
+    figures.yaw_past_release_deg = math.degrees(max(abs(p - psi[0]) for p in psi))
+    return figures
+
+
+# --- the plant and the two pilots ---------------------------------------------------------
+
+
+def _setup_autopilot(config_path: Path, port: int) -> str:
+    """`rovalloc setup-autopilot --apply` on the daemon's port; its output (AssertionError on
+    a non-zero exit)."""
+    run = subprocess.run(
+        [sys.executable, "-m", "service.cli.main", "setup-autopilot", "--autopilot",
+         f"udpin:127.0.0.1:{port}", "--config", str(config_path), "--timeout", "15",
+         "--apply"], cwd=REPO_ROOT, capture_output=True, text=True, timeout=180)
+    assert run.returncode == 0, (
+        f"setup-autopilot: exit {run.returncode}\n{run.stdout}\n{run.stderr}")
+    return run.stdout
+
+
+def daemon_config(frame: Frame, directory: Path) -> dict[str, Any]:
+    """The shipped config/daemon.yaml (pilot gain 0.5 and all), for `frame`'s vehicle file;
+    its parameter file in `directory`."""
+    config: dict[str, Any] = yaml.safe_load((REPO_ROOT / "config" / "daemon.yaml").read_text())
+    config["vehicle"] = str(frame.vehicle_file)
+    config["parameters"] = {"file": str(directory / "params.json")}
+    config["output"] = {**config["output"], "mode": "script"}
+    return config
+
+
+@contextmanager
+def plant(work: Path, frame: Frame) -> Iterator[Sitl]:
+    """ArduSub SITL on `frame`, set up for the daemon by `setup-autopilot --apply`, streaming
+    what the flights measure to its ground-station peer; stopped after."""
+    with booted_sitl(work, model=frame.model, defaults_name=frame.defaults_name,
+                     install_script=False) as sitl:
+        config_path = work / "setup.yaml"
+        config_path.write_text(yaml.safe_dump(daemon_config(frame, work)))
+        _setup_autopilot(config_path, sitl.daemon_port)
+        # Its "running" text came while nobody read (setup-autopilot checked RVA_VER itself).
+        sitl.peer.collect(0.5)
+        assert sitl.param("RVA_VER") > 0
+        for message, interval_us in STREAMS_US.items():
+            assert sitl.command(MAV_CMD_SET_MESSAGE_INTERVAL, message, interval_us) == 0
+        yield sitl
+
+
+def fly_daemon(sitl: Sitl, frame: Frame, directory: Path) -> tuple[Figures, dict[str, Any]]:
+    """The daemon (shipped config, script mode) flies the manoeuvres; its figures and its last
+    status (the assist's depth sources among them)."""
+    figures = Figures("daemon")
+    assert sitl.param("RVA_FALLBACK", 0) == 0
+    daemon: DaemonProcess = start_daemon(
+        directory, autopilot_port=sitl.daemon_port, config=daemon_config(frame, directory),
+        extra_args=["--autopilot", f"udpin:127.0.0.1:{sitl.daemon_port}"])
+    gcs = MavPeer(system=255, component=190, remote=daemon.gcs_address)
+    status: dict[str, Any] = {}
+    try:
+        status = daemon.wait_status(
+            lambda s: s.get("preflight", {}).get("state") in ("passed", "refused"), 30.0)
+        assert status["preflight"]["state"] == "passed", status["preflight"]["findings"]
+        pilot = Pilot(sitl, frame.n_outputs, gcs)
+        pilot.fly(CENTRED, 1.0)
+        armed = pilot.fly(CENTRED, 1.0, first=lambda: pilot.command(
+            MAV_CMD_COMPONENT_ARM_DISARM, 1))
+        assert (MAV_CMD_COMPONENT_ARM_DISARM, 0) in armed.acks, armed.acks
+        pilot.fly(CENTRED, 2.0)
+        fly_assists(pilot, figures, DEPTH_HOLD)
+        status = daemon.status()
+        pilot.set_mode(MANUAL)
+        pilot.fly(CENTRED, 0.5, first=lambda: pilot.command(MAV_CMD_COMPONENT_ARM_DISARM, 0))
+    finally:
+        daemon.stop()
+        gcs.close()
+        figures.notes.extend(_log_notes(daemon.log_text()))
+    return figures, status
+
+
+def _log_notes(log: str) -> list[str]:
+    """The daemon's warnings about its assists and links, for the report."""
+    keys = ("ASSIST", "stale", "WARNING", "ERROR")
+    lines = [line for line in log.splitlines()
+             if any(key in line for key in keys) and "counters" not in line]
+    return lines[:20]
+
+
+def fly_ardusub(sitl: Sitl, frame: Frame) -> Figures:
+    """ArduSub's own ALT_HOLD and STABILIZE fly the manoeuvres, the script handing the outputs
+    back to ArduSub's mixer (RVA_FALLBACK 1) since no daemon commands them."""
+    figures = Figures("ardusub")
+    assert sitl.param("RVA_FALLBACK", 1) == 1
+    pilot = Pilot(sitl, frame.n_outputs)
+    try:
+        pilot.fly(CENTRED, 1.0)
+        if not pilot.set_mode(MANUAL):
+            figures.notes.append("MANUAL refused")
+        armed = pilot.fly(CENTRED, 1.0, first=lambda: pilot.command(
+            MAV_CMD_COMPONENT_ARM_DISARM, 1, FORCE_ARM))
+        assert (MAV_CMD_COMPONENT_ARM_DISARM, 0) in armed.acks, armed.acks
+        pilot.fly(CENTRED, 2.0)
+        fly_assists(pilot, figures, DEPTH_HOLD)
+    finally:
+        pilot.fly(CENTRED, 0.5, first=lambda: pilot.command(
+            MAV_CMD_COMPONENT_ARM_DISARM, 0, FORCE_ARM))
+        sitl.param("RVA_FALLBACK", 0)
+    return figures
+
+
+def shortfalls(ours: Figures, theirs: Figures) -> list[str]:
+    """Where the daemon misses a target, or trails ArduSub by more than the margin."""
+    out = []
+    for name, target in TARGETS.items():
+        value = getattr(ours, name)
+        if value is None:
+            out.append(f"{name}: not measured")
+            continue
+        if value > target:
+            out.append(f"{name}: {value:.4f} > target {target:g}")
+        other = getattr(theirs, name)
+        margin = MARGIN["deg"] if name.endswith("_deg") else MARGIN["m"]
+        if other is not None and name.endswith(("_m", "_deg")) and value > other + margin:
+            out.append(f"{name}: {value:.4f} trails ArduSub's {other:.4f} by more than {margin:g}")
+    return out

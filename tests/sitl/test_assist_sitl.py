@@ -1,0 +1,94 @@
+"""The daemon's DEPTH HOLD and STABILIZE flying ArduSub SITL, against ArduSub's own ALT_HOLD and
+STABILIZE on the same SITL (issue 18).
+
+ArduSub SITL (``ARDUSUB_SITL``; without it every test here skips, saying so) is the plant, on
+its ``vectored`` frame with ``config/bluerov2.yaml`` and on ``vectored_6dof`` with
+``config/bluerov2_heavy.yaml``. `rovalloc setup-autopilot --apply` prepares it for script mode;
+the daemon runs the shipped config (pilot gain 0.5, ArduSub's ``JS_GAIN_DEFAULT``). A pilot at
+20 Hz flies the manoeuvres of assist_flights.py through the daemon, then straight to ArduSub;
+both are measured on ArduSub's own telemetry (GLOBAL_POSITION_INT ``relative_alt``, ATTITUDE,
+SERVO_OUTPUT_RAW). Each figure must meet the issue's target and trail ArduSub's own by no more
+than 2 cm / 1°. Real time: about four minutes per frame, flown once per frame (module fixture).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import asdict
+from typing import Any
+
+import pytest
+
+from tests.sitl.assist_flights import (
+    FRAMES,
+    MARGIN,
+    TARGETS,
+    Figures,
+    fly_ardusub,
+    fly_daemon,
+    plant,
+)
+from tests.sitl.sitl_link import sitl_paths
+
+Flights = tuple[Figures, Figures, dict[str, Any]]
+
+
+@pytest.fixture(scope="module", params=list(FRAMES))
+def flights(request: pytest.FixtureRequest,
+            tmp_path_factory: pytest.TempPathFactory) -> Iterator[Flights]:
+    """The daemon's figures, ArduSub's, and the daemon's last status, for one frame."""
+    sitl_paths()  # skip, saying why, before anything starts
+    frame = FRAMES[request.param]
+    work = tmp_path_factory.mktemp(f"assist-{frame.model}")
+    (work / "sitl").mkdir()
+    (work / "daemon").mkdir()
+    with plant(work / "sitl", frame) as sitl:
+        ours, status = fly_daemon(sitl, frame, work / "daemon")
+        theirs = fly_ardusub(sitl, frame)
+    print(f"\n{frame.model}: daemon {asdict(ours)}\nArduSub {asdict(theirs)}\n"
+          f"daemon assist status {status.get('assist')}")
+    yield ours, theirs, status
+
+
+def test_daemon_stays_in_its_modes(flights: Flights) -> None:
+    ours, _, _ = flights
+    assert ours.notes == [], ours.notes
+
+
+def test_daemon_flies_on_the_autopilots_depth(flights: Flights) -> None:
+    _, _, status = flights
+    accepted = status["assist"]["accepted"]
+    assert accepted["GLOBAL_POSITION_INT"] > 0, accepted
+
+
+@pytest.mark.parametrize("name", [n for n in TARGETS if n != "thrash_fraction"])
+def test_daemon_meets_the_target_and_trails_ardusub_by_no_more_than_the_margin(
+        flights: Flights, name: str) -> None:
+    ours, theirs, _ = flights
+    value, other = getattr(ours, name), getattr(theirs, name)
+    assert value is not None, f"{name} not measured: {ours.notes}"
+    assert value <= TARGETS[name], f"{name}: daemon {value:.4f} (ArduSub {other})"
+    if other is not None:
+        margin = MARGIN["deg"] if name.endswith("_deg") else MARGIN["m"]
+        assert value <= other + margin, f"{name}: daemon {value:.4f}, ArduSub {other:.4f}"
+
+
+def test_commanded_step_has_no_steady_error(flights: Flights) -> None:
+    ours, theirs, _ = flights
+    assert ours.step_steady_err_m is not None
+    assert abs(ours.step_steady_err_m) <= TARGETS["step_err_after_5s_m"], (
+        ours.step_steady_err_m, theirs.step_steady_err_m)
+
+
+def test_no_thrashing_with_the_sticks_centred(flights: Flights) -> None:
+    ours, theirs, _ = flights
+    assert ours.thrash_fraction is not None
+    assert ours.thrash_fraction <= TARGETS["thrash_fraction"], (
+        ours.thrash_fraction, theirs.thrash_fraction)
+
+
+def test_descent_on_full_down_stick(flights: Flights) -> None:
+    """Full down stick descends (the rate itself is reported next to ArduSub's)."""
+    ours, theirs, _ = flights
+    print(f"descent: daemon {ours.descent_rate_m_s} m/s, ArduSub {theirs.descent_rate_m_s} m/s")
+    assert ours.descent_rate_m_s is not None and ours.descent_rate_m_s > 0.1
