@@ -5,7 +5,8 @@ sensors, any pilot gain), engages its mode 0.2 s in, lets the loops settle, flie
 and returns ``{figure: value}`` (SI units: m, s, m/s, degrees for angles) plus ``left_mode``
 (1.0 when the assists were no longer in the mode engaged at the end: a stale drop or a trip).
 ``time_scale`` shortens every phase alike, for smoke tests. The targets are those of
-docs/assist.md §4 where it gives one; they are shown by ``bench/assist_family.py``, not asserted.
+docs/assist.md §4 where it gives one (the descent's ideal: the default gains' full-stick rate);
+they are shown by ``bench/assist_family.py``, not asserted.
 
 Depth is the simulator's true depth; the reference of a hold is the depth at the end of the
 settling, so a steady offset of the captured target is not counted as an error.
@@ -19,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from service.assist import AssistMode, ModeChange
+from service.assist import AssistGains, AssistMode, ModeChange
 from tests.assist.assist_loop import ClosedLoop, heading_unwrapped, step_metrics
 
 __all__ = ["FIGURES", "MANOEUVRES", "STICKS_CENTRED", "Figure", "Manoeuvre", "fly_all"]
@@ -65,7 +66,9 @@ FIGURES: tuple[Figure, ...] = (
     Figure("step_settle_s", "step settle", "commanded_step", "s", 5.0),
     Figure("step_steady_err_m", "step steady", "commanded_step", "cm", 0.02),
     Figure("step_overshoot_m", "step over", "commanded_step", "cm", 0.10),
-    Figure("descent_rate_m_s", "descent", "full_descent", "m/s", None, 0.5),
+    # ideally the full-stick rate the default gains command
+    Figure("descent_rate_m_s", "descent", "full_descent", "m/s", None,
+           AssistGains().descent_rate_max_m_s),
     Figure("surge_sway_roll_deg", "roll", "surge_and_sway", "deg", 2.0),
     Figure("surge_sway_pitch_deg", "pitch", "surge_and_sway", "deg", 2.0),
     Figure("surge_sway_heading_drift_deg", "hdg drift", "surge_and_sway", "deg", 1.0),
