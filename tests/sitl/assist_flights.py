@@ -55,6 +55,10 @@ __all__ = [
 ]
 
 DAEMON_COMPONENT = 191
+# No GPS, as on a BlueROV2 in a tank: with SITL's GPS the EKF origin is set after ~17 s and
+# GLOBAL_POSITION_INT.relative_alt then reads the altitude above sea level (+584 m), which
+# MAV_CMD_DO_SET_HOME does not change.
+NO_GPS = "GPS1_TYPE 0\n"
 STABILIZE, DEPTH_HOLD, MANUAL = 0, 2, 19  # ArduSub's mode numbers, the daemon's too
 CENTRED = (0, 0, 500, 0)  # MANUAL_CONTROL x, y, z, r
 FORWARD = (1000, 0, 500, 0)
@@ -377,7 +381,7 @@ def plant(work: Path, frame: Frame) -> Iterator[Sitl]:
     """ArduSub SITL on `frame`, set up for the daemon by `setup-autopilot --apply`, streaming
     what the flights measure to its ground-station peer; stopped after."""
     with booted_sitl(work, model=frame.model, defaults_name=frame.defaults_name,
-                     install_script=False) as sitl:
+                     install_script=False, params=NO_GPS) as sitl:
         config_path = work / "setup.yaml"
         config_path.write_text(yaml.safe_dump(daemon_config(frame, work)))
         _setup_autopilot(config_path, sitl.daemon_port)

@@ -193,13 +193,14 @@ def _free_udp_port() -> int:
 
 @contextmanager
 def booted_sitl(work: Path, *, model: str = "vectored", defaults_name: str = "sub.parm",
-                install_script: bool = True) -> Iterator[Sitl]:
+                install_script: bool = True, params: str = "") -> Iterator[Sitl]:
     """ArduSub SITL running our script in `work`, SERVO_OUTPUT_RAW at 200 Hz; stopped after.
 
     `model` is SITL's ``--model`` and `defaults_name` the defaults file beside
     ``ARDUSUB_SITL_DEFAULTS`` (``sub-6dof.parm`` for ``vectored_6dof``: with ``sub.parm`` the
     autopilot would stay on the vectored frame). Without `install_script` the script is neither
     copied nor enabled, nor waited for: whoever uses the SITL installs it (``setup-autopilot``).
+    `params` (``NAME VALUE`` lines) are added to the defaults.
     """
     binary, defaults = sitl_paths()
     if defaults_name != defaults.name:
@@ -212,7 +213,7 @@ def booted_sitl(work: Path, *, model: str = "vectored", defaults_name: str = "su
     ours = work / "scripting.parm"
     # SIM_RC_FAIL 1: no RC receiver, as on a BlueROV2 (SITL would otherwise feed one, whose
     # input ArduSub counts as the pilot's and whose 1500 µs replace an expired override).
-    ours.write_text(("SCR_ENABLE 1\n" if install_script else "") + "SIM_RC_FAIL 1\n")
+    ours.write_text(("SCR_ENABLE 1\n" if install_script else "") + "SIM_RC_FAIL 1\n" + params)
     peer = MavPeer(system=255, component=190)
     daemon_port = _free_udp_port()
     log_path = work / "sitl.log"
