@@ -15,6 +15,15 @@ Per cycle (the daemon)::
 from service.assist.controller import AssistController, AssistOutput, PilotSticks
 from service.assist.errors import AssistError
 from service.assist.gains import PARAM_IDS, AssistGains, AxisGains
+from service.assist.guard import (
+    GUARD_PARAMS,
+    AxisReading,
+    GuardAxis,
+    GuardConfig,
+    GuardCriterion,
+    GuardParam,
+    OscillationGuard,
+)
 from service.assist.hold import HoldPhase, wrap_pi
 from service.assist.modes import AssistMode, ModeChange
 from service.assist.pid import PidAxis, PidTerms
@@ -35,6 +44,7 @@ from service.assist.sensing import (
 )
 
 __all__ = [
+    "GUARD_PARAMS",
     "NO_SATURATION",
     "PARAM_IDS",
     "TELEMETRY_INTERVALS_US",
@@ -45,10 +55,16 @@ __all__ = [
     "AssistOutput",
     "Attitude",
     "AxisGains",
+    "AxisReading",
     "DepthSource",
     "EstimateSnapshot",
+    "GuardAxis",
+    "GuardConfig",
+    "GuardCriterion",
+    "GuardParam",
     "HoldPhase",
     "ModeChange",
+    "OscillationGuard",
     "PidAxis",
     "PidTerms",
     "PilotSticks",
