@@ -39,6 +39,7 @@ __all__ = ["TELEMETRY_INTERVALS_US", "Attitude", "DepthSource", "EstimateSnapsho
 #: ArduSub's defaults (SRn_EXTRA1 10 Hz, SRn_POSITION 3 Hz, SRn_RAW_SENS 2 Hz) are too slow.
 TELEMETRY_INTERVALS_US: tuple[tuple[int, int], ...] = ((30, 20_000), (33, 40_000), (137, 200_000))
 
+_REREFERENCE_SAMPLES = 3  # samples in a row at a new level: relative_alt's reference moved
 _ANGLE_SLACK_RAD = 1e-3  # float32 on the wire: a yaw of pi may read a hair above it
 
 
@@ -166,6 +167,9 @@ class VehicleEstimate:
         self._source: DepthSource | None = None
         self._last: dict[DepthSource, tuple[float, float]] = {}  # source -> (time_s, depth_m)
         self._offset_m: float | None = None  # pressure depth − relative-altitude depth
+        self._reference_shift_m = 0.0  # added to relative_alt's depth since a new reference
+        self._candidate: tuple[float, int] | None = None  # a step's level and its samples
+        self.rereferenced = 0  # new references of relative_alt taken (home or origin moved)
         self.accepted: dict[str, int] = {"ATTITUDE": 0, "SCALED_PRESSURE2": 0,
                                          "GLOBAL_POSITION_INT": 0}
         self.rejected: dict[str, int] = dict.fromkeys(self.accepted, 0)
@@ -197,8 +201,37 @@ class VehicleEstimate:
         return self._feed_depth(DepthSource.PRESSURE, time_s, depth)
 
     def feed_relative_alt(self, time_s: float, relative_alt_mm: float) -> bool:
-        """One GLOBAL_POSITION_INT ``relative_alt`` (mm, up); returns whether it was accepted."""
-        return self._feed_depth(DepthSource.RELATIVE_ALT, time_s, -relative_alt_mm / 1000.0)
+        """One GLOBAL_POSITION_INT ``relative_alt`` (mm, up); returns whether it was accepted.
+
+        ``relative_alt`` is the EKF's height above home: when the autopilot moves home or its
+        EKF origin (ArduSub does once a GPS fix sets the origin), every later sample steps by
+        the same offset. A step no vehicle can make that the next samples confirm
+        (:data:`_REREFERENCE_SAMPLES` in a row, agreeing within 0.1 m plus the fastest depth
+        rate) is taken as such a new reference: the depth goes on from where it was, the shift
+        is kept and counted in ``rereferenced``. A lone step is a glitch and is rejected.
+        """
+        if not (math.isfinite(time_s) and math.isfinite(relative_alt_mm)):
+            self.rejected[DepthSource.RELATIVE_ALT.value] += 1
+            return False
+        raw = -relative_alt_mm / 1000.0
+        depth = raw + self._reference_shift_m
+        previous = self._last.get(DepthSource.RELATIVE_ALT)
+        cfg = self.config
+        if previous is not None and 0.0 <= time_s - previous[0] <= cfg.stale_timeout_s:
+            reach = cfg.depth_rate_max_m_s * max(time_s - previous[0], 0.02)
+            if abs(depth - previous[1]) > reach:
+                if self._candidate is not None and abs(raw - self._candidate[0]) <= 0.1 + reach:
+                    self._candidate = (raw, self._candidate[1] + 1)
+                else:
+                    self._candidate = (raw, 1)
+                if self._candidate[1] >= _REREFERENCE_SAMPLES:
+                    self._reference_shift_m = previous[1] - raw
+                    self._candidate = None
+                    self.rereferenced += 1
+                    depth = previous[1]
+            else:
+                self._candidate = None
+        return self._feed_depth(DepthSource.RELATIVE_ALT, time_s, depth)
 
     def set_surface_pressure(self, press_abs_hpa: float) -> None:
         """Take ``press_abs_hpa`` as the surface reading (e.g. sampled at the surface)."""

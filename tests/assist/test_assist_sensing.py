@@ -155,3 +155,22 @@ def test_telemetry_requests_name_the_messages_the_estimate_reads() -> None:
     assert requested[mavlink2.MAVLINK_MSG_ID_SCALED_PRESSURE2] == 200_000  # 5 Hz, stand-in
     assert all(interval <= 1e6 * SensingConfig().stale_timeout_s / 2
                for interval in requested.values())  # two samples per staleness limit at least
+
+
+def test_relative_alt_reference_moving_by_584_m_keeps_the_depth_continuous() -> None:
+    # ArduSub SITL once its GPS sets the EKF origin: relative_alt steps by about +584 m.
+    est = VehicleEstimate()
+    t = 0.0
+    for k in range(50):
+        t = 0.04 * k
+        assert est.feed_relative_alt(t, -3000.0)
+    assert est.feed_relative_alt(t + 0.04, -3000.0 + 584_000.0) is False  # a lone step: glitch
+    assert est.feed_relative_alt(t + 0.08, -3000.0) is True  # and it was one
+    accepted = []
+    for k in range(3, 20):  # the reference moved for good, the vehicle sinking 1 cm per sample
+        accepted.append(est.feed_relative_alt(t + 0.04 * k, -3000.0 - 10.0 * k + 584_000.0))
+    assert accepted[:2] == [False, False] and all(accepted[2:])
+    assert est.rereferenced == 1
+    snap = est.snapshot(t + 0.04 * 19)
+    assert snap.depth_source is DepthSource.RELATIVE_ALT
+    assert snap.depth_m == pytest.approx(3.0 + 0.01 * 17, abs=0.03)  # continuous, still sinking
