@@ -225,10 +225,13 @@ class VehicleEstimate:
                 else:
                     self._candidate = (raw, 1)
                 if self._candidate[1] >= _REREFERENCE_SAMPLES:
-                    self._reference_shift_m = previous[1] - raw
+                    # Go on from where the tracker has the vehicle now (its rate included).
+                    now_m = self._tracker.predict(time_s) if self._source is not None else (
+                        previous[1])
+                    self._reference_shift_m = now_m - raw
                     self._candidate = None
                     self.rereferenced += 1
-                    depth = previous[1]
+                    depth = now_m
             else:
                 self._candidate = None
         return self._feed_depth(DepthSource.RELATIVE_ALT, time_s, depth)

@@ -173,4 +173,5 @@ def test_relative_alt_reference_moving_by_584_m_keeps_the_depth_continuous() -> 
     assert est.rereferenced == 1
     snap = est.snapshot(t + 0.04 * 19)
     assert snap.depth_source is DepthSource.RELATIVE_ALT
-    assert snap.depth_m == pytest.approx(3.0 + 0.01 * 17, abs=0.03)  # continuous, still sinking
+    # continuous and still sinking; off by at most the motion while the step was confirmed
+    assert snap.depth_m == pytest.approx(3.0 + 0.01 * 17, abs=0.05)
