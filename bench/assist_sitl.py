@@ -1,14 +1,17 @@
 """The daemon's assists against ArduSub's own, both flying ArduSub SITL: one table per run.
 
     ARDUSUB_SITL=~/.cache/ardupilot/build/sitl/bin/ardusub \\
-        .venv/bin/python bench/assist_sitl.py [--frame vectored|vectored_6dof|both] [--runs N]
+        .venv/bin/python bench/assist_sitl.py [--frame vectored|vectored_6dof|both] [--runs N] \\
+        [--traces DIR]
 
 Each run boots a fresh SITL on the frame (``bluerov2.yaml`` for ``vectored``,
 ``bluerov2_heavy.yaml`` for ``vectored_6dof``), sets it up with ``setup-autopilot --apply``,
 then flies the manoeuvres of tests/sitl/assist_flights.py twice: with the daemon's DEPTH HOLD /
 STABILIZE, then with ArduSub's ALT_HOLD / STABILIZE. Real time: a run takes about four minutes.
-Prints a table and writes bench/results/assist_sitl.json. Exits 2, saying why, without
-``ARDUSUB_SITL``.
+Prints a table and writes bench/results/assist_sitl.json. With ``--traces DIR``, also
+DIR/<frame>-<run>-<pilot>.json: each manoeuvre's depth, attitude and outputs at 10 Hz, the
+daemon's status ``assist`` section at 2 Hz and its log, to read an oscillation from. Exits 2,
+saying why, without ``ARDUSUB_SITL``.
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ from tests.sitl.assist_flights import (  # noqa: E402
     FRAMES,
     TARGETS,
     Figures,
+    Record,
     fly_ardusub,
     fly_daemon,
     plant,
@@ -47,7 +51,7 @@ def table(frame: str, run: int, ours: Figures, theirs: Figures) -> str:
     lines = [f"frame {frame}, run {run}",
              f"  {'figure':30} {'daemon':>10} {'ArduSub':>10} {'target':>8}"]
     for f in fields(Figures):
-        if f.name in ("pilot", "notes"):
+        if f.name in ("pilot", "notes", "log", "trace"):
             continue
         target = TARGETS.get(f.name)
         lines.append(f"  {f.name:30} {_cell(getattr(ours, f.name)):>10} "
@@ -56,6 +60,8 @@ def table(frame: str, run: int, ours: Figures, theirs: Figures) -> str:
     for figures in (ours, theirs):
         for note in figures.notes:
             lines.append(f"  note ({figures.pilot}): {note}")
+        for line in figures.log:
+            lines.append(f"  log ({figures.pilot}): {line}")
         for what, row in figures.trace.items():
             cells = " ".join(f"{v:8.3f}" for v in row)
             lines.append(f"  trace ({figures.pilot}) {what:24} {cells}")
@@ -64,10 +70,18 @@ def table(frame: str, run: int, ours: Figures, theirs: Figures) -> str:
     return "\n".join(lines)
 
 
+def write_traces(path: Path, records: dict[str, Record]) -> None:
+    out = {name: {"series": record.series(), "status": record.status}
+           for name, record in records.items()}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(out) + "\n")
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--frame", choices=[*FRAMES, "both"], default="both")
     parser.add_argument("--runs", type=int, default=1)
+    parser.add_argument("--traces", type=Path, help="write per-manoeuvre traces here")
     args = parser.parse_args()
     if not os.environ.get("ARDUSUB_SITL"):
         print("ARDUSUB_SITL is not set: name an ArduSub SITL binary to fly against",
@@ -83,14 +97,21 @@ def main() -> int:
                 work = Path(tmp)
                 (work / "sitl").mkdir()
                 (work / "daemon").mkdir()
+                ours_rec: dict[str, Record] = {}
+                theirs_rec: dict[str, Record] = {}
+                keep = args.traces is not None
                 try:
                     with plant(work / "sitl", FRAMES[name]) as sitl:
-                        ours, status = fly_daemon(sitl, FRAMES[name], work / "daemon")
-                        theirs = fly_ardusub(sitl, FRAMES[name])
+                        ours, status = fly_daemon(sitl, FRAMES[name], work / "daemon",
+                                                  ours_rec if keep else None)
+                        theirs = fly_ardusub(sitl, FRAMES[name], theirs_rec if keep else None)
                 except pytest.skip.Exception as exc:
                     print(f"skipped: {exc}", file=sys.stderr)
                     return 2
             print(table(name, run, ours, theirs), flush=True)
+            if args.traces is not None:
+                write_traces(args.traces / f"{name}-{run}-daemon.json", ours_rec)
+                write_traces(args.traces / f"{name}-{run}-ardusub.json", theirs_rec)
             out.append({"frame": name, "run": run, "daemon": asdict(ours),
                         "ardusub": asdict(theirs), "daemon_assist_status": status.get("assist"),
                         "shortfalls": shortfalls(ours, theirs)})

@@ -11,13 +11,17 @@ ground-station port when the daemon flies, straight to ArduSub when ArduSub flie
 gain is 0.5 on both (the shipped ``pilot.gain.default``, ArduSub's ``JS_GAIN_DEFAULT``). Every
 figure comes from ArduSub's own telemetry on SERIAL0: depth from GLOBAL_POSITION_INT
 ``relative_alt`` (the EKF's), attitude from ATTITUDE, outputs from SERVO_OUTPUT_RAW, each at
-50 Hz. The flight (`fly_assists`) is one sequence of manoeuvres, `Figures` what it measured.
+50 Hz. The flight (`fly_assists`) is one sequence of manoeuvres, `Figures` what it measured:
+a dive on full down stick to 3 m, below SITL's surface layer (where its buoyancy is partial),
+then the holds there. SITL starts at sea level, as ArduPilot's own Sub autotest does, so that
+relative_alt is the depth from the surface.
 
 Real time at SITL speed-up 1: the daemon steps its loops on its own clock.
 """
 
 from __future__ import annotations
 
+import bisect
 import functools
 import math
 import select
@@ -43,8 +47,10 @@ from tests.sitl.sitl_link import (
 from tests.support.procs import REPO_ROOT, DaemonProcess, MavPeer, start_daemon
 
 __all__ = [
+    "DEPTH_STEP_M",
     "FRAMES",
     "TARGETS",
+    "WORKING_DEPTH_M",
     "Figures",
     "Frame",
     "Record",
@@ -55,10 +61,12 @@ __all__ = [
 ]
 
 DAEMON_COMPONENT = 191
-# No GPS, as on a BlueROV2 in a tank: with SITL's GPS the EKF origin is set after ~17 s and
-# GLOBAL_POSITION_INT.relative_alt then reads the altitude above sea level (+584 m), which
-# MAV_CMD_DO_SET_HOME does not change.
-NO_GPS = "GPS1_TYPE 0\n"
+# ArduPilot's own Sub autotest start (Tools/autotest/ardusub.py SITL_START_LOCATION): at sea
+# level. SITL's water-pressure sensor reads 101325 Pa + rho·g·(-altitude), so at its default
+# home (584 m up) it reads -5.6e6 Pa, the EKF's height never follows the dive and
+# GLOBAL_POSITION_INT.relative_alt stays near 0 (or, once GPS sets the origin, jumps to +584 m).
+# From sea level relative_alt is the depth throughout, GPS origin or not.
+SEA_LEVEL_HOME = "33.810313,-118.393867,0,185"
 STABILIZE, DEPTH_HOLD, MANUAL = 0, 2, 19  # ArduSub's mode numbers, the daemon's too
 CENTRED = (0, 0, 500, 0)  # MANUAL_CONTROL x, y, z, r
 FORWARD = (1000, 0, 500, 0)
@@ -67,6 +75,7 @@ FORWARD_SWAY = (1000, 1000, 500, 0)
 YAW = (0, 0, 500, 1000)
 DOWN = (0, 0, 0, 0)
 STICK_PERIOD_S = 0.05  # 20 Hz, a ground station's joystick rate
+PROBE_PERIOD_S = 0.5
 STREAMS_US = {33: 20_000, 30: 20_000, 36: 20_000}  # GLOBAL_POSITION_INT, ATTITUDE, SERVO_OUT
 Z_ONLY = 0b0000_1101_1111_1011  # POSITION_TARGET_TYPEMASK: every field ignored but z
 FRAME_GLOBAL_RELATIVE_ALT_INT = 6
@@ -74,6 +83,10 @@ PWM_LIMITS = (1100, 1900)
 PWM_LIMIT_TOL = 5
 BUOYANCY_STEP_N = 10.0
 DEPTH_STEP_M = 0.5
+WORKING_DEPTH_M = 3.0  # below SITL's surface layer (buoyancy partial above 0.254 m)
+DIVE_TIMEOUT_S = 40.0
+STEP_S = 12.0
+STEP_STEADY_S = (9.0, 12.0)
 
 # The issue's targets (m, deg, fraction), and how far the daemon may trail ArduSub's own.
 TARGETS: dict[str, float] = {
@@ -116,6 +129,28 @@ class Record:
     servos: list[tuple[float, tuple[int, ...]]] = field(default_factory=list)
     acks: list[tuple[int, int]] = field(default_factory=list)  # (command, result)
     modes: set[int] = field(default_factory=set)  # the pilot's HEARTBEAT custom_mode seen
+    status: list[tuple[float, Any]] = field(default_factory=list)  # (t, the daemon's `assist`)
+
+    def series(self, period_s: float = 0.1) -> list[dict[str, Any]]:
+        """Depth (m), roll, pitch, yaw (deg) and outputs, the last sample at or before each
+        multiple of `period_s`: a trace to read an oscillation from."""
+        def at(samples: list[Any], t: float) -> Any:
+            i = bisect.bisect_right([s[0] for s in samples], t)
+            return samples[i - 1] if i else None
+
+        end = max((x[-1][0] for x in (self.depth, self.attitude, self.servos) if x), default=0.0)
+        rows: list[dict[str, Any]] = []
+        for k in range(int(end / period_s) + 1):
+            t = k * period_s
+            row: dict[str, Any] = {"t": round(t, 2)}
+            if (d := at(self.depth, t)) is not None:
+                row["depth_m"] = round(d[1], 4)
+            if (a := at(self.attitude, t)) is not None:
+                row["rpy_deg"] = [round(math.degrees(v), 2) for v in a[1:]]
+            if (o := at(self.servos, t)) is not None:
+                row["pwm"] = list(o[1])
+            rows.append(row)
+        return rows
 
     def depths(self, after_s: float = 0.0) -> list[float]:
         return [d for t, d in self.depth if t >= after_s]
@@ -135,6 +170,8 @@ class Figures:
     """What one flight measured (m, m/s, deg, fraction); `None` where a manoeuvre failed."""
 
     pilot: str
+    dive_s: float | None = None
+    working_depth_m: float | None = None
     descent_rate_m_s: float | None = None
     hold_p2p_m: float | None = None
     thrash_fraction: float | None = None
@@ -143,11 +180,13 @@ class Figures:
     buoyancy_err_m: float | None = None
     step_err_after_5s_m: float | None = None
     step_steady_err_m: float | None = None
+    step_moved_m: float | None = None
     step_overshoot_m: float | None = None
     stabilize_tilt_deg: float | None = None
     stabilize_heading_drift_deg: float | None = None
     yaw_past_release_deg: float | None = None
-    notes: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)  # what went wrong in the flight itself
+    log: list[str] = field(default_factory=list)  # the daemon's assist and link lines
     # per manoeuvre: depth first/min/max/last (m), roll/pitch peak (deg), mean |output - 1500|
     trace: dict[str, list[float]] = field(default_factory=dict)
 
@@ -155,10 +194,12 @@ class Figures:
 class Pilot:
     """Where the sticks, modes and depth targets go; telemetry always comes from `sitl`."""
 
-    def __init__(self, sitl: Sitl, n_outputs: int, gcs: MavPeer | None = None) -> None:
+    def __init__(self, sitl: Sitl, n_outputs: int, gcs: MavPeer | None = None,
+                 probe: Callable[[], Any] | None = None) -> None:
         self.sitl = sitl
         self.n_outputs = n_outputs
         self.gcs = gcs  # the daemon's ground-station port; None: ArduSub's own
+        self.probe = probe  # read at 2 Hz into Record.status (the daemon's status, say)
         self.target = (1, DAEMON_COMPONENT) if gcs is not None else (1, 1)
         self._next_heartbeat = 0.0
 
@@ -189,19 +230,24 @@ class Pilot:
             0, 0, 0, 0, 0, 0, 0, 0))
 
     def fly(self, xyzr: tuple[int, int, int, int], duration_s: float,
-            first: Callable[[], object] | None = None) -> Record:
-        """Hold the sticks at `xyzr` for `duration_s` (after `first()`); ArduSub's telemetry."""
+            first: Callable[[], object] | None = None,
+            until: Callable[[Record], bool] | None = None) -> Record:
+        """Hold the sticks at `xyzr` for `duration_s` (after `first()`), or until `until` holds
+        for what was recorded; ArduSub's telemetry."""
         record = Record()
         t0 = time.monotonic()
         if first is not None:
             first()
-        next_send = t0
+        next_send = next_probe = t0
         deadline = t0 + duration_s
         socks = [self.sitl.peer.sock] + ([self.gcs.sock] if self.gcs is not None else [])
         while (now := time.monotonic()) < deadline:
             if now >= next_send:
                 next_send += STICK_PERIOD_S
                 self.sticks(xyzr)
+            if self.probe is not None and now >= next_probe:
+                next_probe += PROBE_PERIOD_S
+                record.status.append((round(now - t0, 2), self.probe()))
             ready, _, _ = select.select(socks, [], [],
                                         max(0.0, min(next_send, deadline) - time.monotonic()))
             if self.gcs is not None and self.gcs.sock in ready:
@@ -214,6 +260,8 @@ class Pilot:
             if self.sitl.peer.sock in ready:
                 for msg in self.sitl.read(0.0):
                     self._take(msg, time.monotonic() - t0, record)
+                if until is not None and until(record):
+                    break
         assert self.sitl.proc.poll() is None, f"SITL exited\n{self.sitl.console()[-3000:]}"
         return record
 
@@ -234,9 +282,10 @@ class Pilot:
 
     def fly_in(self, mode: int, what: str, notes: list[str],
                xyzr: tuple[int, int, int, int], duration_s: float,
-               first: Callable[[], object] | None = None) -> Record:
+               first: Callable[[], object] | None = None,
+               until: Callable[[Record], bool] | None = None) -> Record:
         """`fly`, noting (and undoing) a drop out of `mode` during the manoeuvre `what`."""
-        record = self.fly(xyzr, duration_s, first)
+        record = self.fly(xyzr, duration_s, first, until)
         if record.modes - {mode}:
             notes.append(f"{what}: left mode {mode} (modes seen {sorted(record.modes)})")
             self.set_mode(mode)
@@ -276,18 +325,26 @@ def _at_limit(outputs: tuple[int, ...]) -> bool:
     return any(abs(pwm - limit) <= PWM_LIMIT_TOL for pwm in outputs for limit in PWM_LIMITS)
 
 
-def fly_assists(pilot: Pilot, figures: Figures, depth_mode: int) -> Figures:
+def fly_assists(pilot: Pilot, figures: Figures, depth_mode: int,
+                records: dict[str, Record] | None = None) -> Figures:
     """The manoeuvres, in order, filling `figures` (`depth_mode`: the depth-hold mode's number;
-    STABILIZE is 0 on both). A drop out of the mode is noted and the mode asked for again."""
+    STABILIZE is 0 on both). First a dive on full down stick in `depth_mode` to
+    `WORKING_DEPTH_M`, below SITL's surface layer; every hold is flown there. A drop out of the
+    mode is noted and the mode asked for again. `records`, when given, gets each manoeuvre's
+    telemetry under its trace name."""
     notes = figures.notes
 
     def fly(what: str, xyzr: tuple[int, int, int, int], duration_s: float,
-            first: Callable[[], object] | None = None, mode: int = depth_mode) -> Record:
-        record = pilot.fly_in(mode, what, notes, xyzr, duration_s, first)
+            first: Callable[[], object] | None = None, mode: int = depth_mode,
+            until: Callable[[Record], bool] | None = None) -> Record:
+        record = pilot.fly_in(mode, what, notes, xyzr, duration_s, first, until)
         depths = record.depths() or [math.nan]
         tilt = max((max(abs(r), abs(p)) for _, r, p, _ in record.attitude), default=math.nan)
         drive = [sum(abs(pwm - 1500) for pwm in out) / len(out) for _, out in record.servos]
-        figures.trace[f"{len(figures.trace):02d} {what}"] = [
+        name = f"{len(figures.trace):02d} {what}"
+        if records is not None:
+            records[name] = record
+        figures.trace[name] = [
             round(v, 4) for v in (depths[0], min(depths), max(depths), depths[-1],
                                   math.degrees(tilt), _mean(drive) if drive else math.nan)]
         return record
@@ -300,13 +357,19 @@ def fly_assists(pilot: Pilot, figures: Figures, depth_mode: int) -> Figures:
         notes.append("depth-hold mode refused")
         return figures
     fly("engage", CENTRED, 2.0)
-    # 8. Full down stick: the descent rate once up to speed (the dive to working depth).
-    dive = fly("descent", DOWN, 6.0)
-    figures.descent_rate_m_s = _rate([(t, d) for t, d in dive.depth if t >= 3.0])
+    dive = fly("dive", DOWN, DIVE_TIMEOUT_S,
+               until=lambda r: bool(r.depth) and r.depth[-1][1] >= WORKING_DEPTH_M)
+    if not dive.depth or dive.depth[-1][1] < WORKING_DEPTH_M:
+        notes.append(f"dive: full down stick in mode {depth_mode} did not reach "
+                     f"{WORKING_DEPTH_M} m within {DIVE_TIMEOUT_S} s (depth "
+                     f"{dive.depth[-1][1] if dive.depth else math.nan:.3f} m)")
+        return figures
+    figures.dive_s = dive.depth[-1][0]
+    fly("settle", CENTRED, 2.0)
     # 1. Sticks centred: depth peak to peak over 12 s; outputs at their limits.
-    fly("settle", CENTRED, 5.0)
     hold = fly("hold", CENTRED, 12.0)
     depths = hold.depths()
+    figures.working_depth_m = _mean(depths)
     figures.hold_p2p_m = max(depths) - min(depths)
     figures.thrash_fraction = (sum(_at_limit(out) for _, out in hold.servos)
                                / max(1, len(hold.servos)))
@@ -316,7 +379,7 @@ def fly_assists(pilot: Pilot, figures: Figures, depth_mode: int) -> Figures:
     # 3. Full forward + full yaw.
     reference = held(5.0)
     figures.forward_yaw_err_m = _worst(fly("forward+yaw", FORWARD_YAW, 6.0).depths(), reference)
-    # 4. SIM_BUOYANCY +10 N, then -10 N, sticks centred.
+    # 4. SIM_BUOYANCY +10 N, then -10 N, sticks centred; then its value before (default 1).
     reference = held(6.0)
     buoyancy_n = pilot.sitl.param("SIM_BUOYANCY")
     errors = []
@@ -326,13 +389,17 @@ def fly_assists(pilot: Pilot, figures: Figures, depth_mode: int) -> Figures:
         errors.append(_worst(record.depths(), reference))
     pilot.sitl.param("SIM_BUOYANCY", buoyancy_n)
     figures.buoyancy_err_m = max(errors)
-    # 5. A commanded depth 0.5 m deeper.
-    goal = held(6.0) + DEPTH_STEP_M
-    step = fly("commanded step", CENTRED, 8.0, first=lambda: pilot.depth_target(goal))
-    after = step.depths(after_s=5.0)
-    figures.step_err_after_5s_m = _worst(after, goal)
-    figures.step_steady_err_m = _mean(after) - goal
+    # 5. A commanded depth 0.5 m deeper: the worst error from 5 s on, the mean over 9-12 s.
+    start = held(6.0)
+    goal = start + DEPTH_STEP_M
+    step = fly("commanded step", CENTRED, STEP_S, first=lambda: pilot.depth_target(goal))
+    steady = _mean([d for t, d in step.depth if STEP_STEADY_S[0] <= t <= STEP_STEADY_S[1]])
+    figures.step_err_after_5s_m = _worst(step.depths(after_s=5.0), goal)
+    figures.step_steady_err_m = steady - goal
+    figures.step_moved_m = steady - start
     figures.step_overshoot_m = max(0.0, max(step.depths()) - goal)
+    if figures.step_moved_m < DEPTH_STEP_M / 2:
+        notes.append(f"commanded step: moved {figures.step_moved_m:.3f} m of {DEPTH_STEP_M} m")
     # 6. STABILIZE: full forward + full sway.
     if not pilot.set_mode(STABILIZE):
         notes.append("STABILIZE refused")
@@ -348,6 +415,13 @@ def fly_assists(pilot: Pilot, figures: Figures, depth_mode: int) -> Figures:
     fly("yaw", YAW, 2.0, mode=STABILIZE)
     psi = fly("yaw release", CENTRED, 5.0, mode=STABILIZE).headings()
     figures.yaw_past_release_deg = math.degrees(max(abs(p - psi[0]) for p in psi))
+    # 8. Full down stick in the depth-hold mode: the descent rate once up to speed.
+    if not pilot.set_mode(depth_mode):
+        notes.append("depth-hold mode refused after STABILIZE")
+        return figures
+    fly("settle", CENTRED, 2.0)
+    descent = fly("descent", DOWN, 6.0)
+    figures.descent_rate_m_s = _rate([(t, d) for t, d in descent.depth if t >= 3.0])
     return figures
 
 
@@ -381,7 +455,7 @@ def plant(work: Path, frame: Frame) -> Iterator[Sitl]:
     """ArduSub SITL on `frame`, set up for the daemon by `setup-autopilot --apply`, streaming
     what the flights measure to its ground-station peer; stopped after."""
     with booted_sitl(work, model=frame.model, defaults_name=frame.defaults_name,
-                     install_script=False, params=NO_GPS) as sitl:
+                     install_script=False, home=SEA_LEVEL_HOME) as sitl:
         config_path = work / "setup.yaml"
         config_path.write_text(yaml.safe_dump(daemon_config(frame, work)))
         _setup_autopilot(config_path, sitl.daemon_port)
@@ -393,9 +467,11 @@ def plant(work: Path, frame: Frame) -> Iterator[Sitl]:
         yield sitl
 
 
-def fly_daemon(sitl: Sitl, frame: Frame, directory: Path) -> tuple[Figures, dict[str, Any]]:
+def fly_daemon(sitl: Sitl, frame: Frame, directory: Path,
+               records: dict[str, Record] | None = None) -> tuple[Figures, dict[str, Any]]:
     """The daemon (shipped config, script mode) flies the manoeuvres; its figures and its last
-    status (the assist's depth sources among them)."""
+    status (the assist's depth sources among them). `records`: see `fly_assists`; each also
+    holds the status file's ``assist`` section at 2 Hz, and ``"log"`` the daemon's log lines."""
     figures = Figures("daemon")
     assert sitl.param("RVA_FALLBACK", 0) == 0
     daemon: DaemonProcess = start_daemon(
@@ -407,32 +483,43 @@ def fly_daemon(sitl: Sitl, frame: Frame, directory: Path) -> tuple[Figures, dict
         status = daemon.wait_status(
             lambda s: s.get("preflight", {}).get("state") in ("passed", "refused"), 30.0)
         assert status["preflight"]["state"] == "passed", status["preflight"]["findings"]
-        pilot = Pilot(sitl, frame.n_outputs, gcs)
+        pilot = Pilot(sitl, frame.n_outputs, gcs,
+                      probe=(lambda: _assist_status(daemon)) if records is not None else None)
         pilot.fly(CENTRED, 1.0)
         armed = pilot.fly(CENTRED, 1.0, first=lambda: pilot.command(
             MAV_CMD_COMPONENT_ARM_DISARM, 1))
         assert (MAV_CMD_COMPONENT_ARM_DISARM, 0) in armed.acks, armed.acks
         pilot.fly(CENTRED, 2.0)
-        fly_assists(pilot, figures, DEPTH_HOLD)
+        fly_assists(pilot, figures, DEPTH_HOLD, records)
         status = daemon.status()
         pilot.set_mode(MANUAL)
         pilot.fly(CENTRED, 0.5, first=lambda: pilot.command(MAV_CMD_COMPONENT_ARM_DISARM, 0))
     finally:
         daemon.stop()
         gcs.close()
-        figures.notes.extend(_log_notes(daemon.log_text()))
+        log = daemon.log_text()
+        figures.log.extend(_log_notes(log))
+        if records is not None:
+            records["log"] = Record(status=[(0.0, line) for line in log.splitlines()])
     return figures, status
+
+
+def _assist_status(daemon: DaemonProcess) -> Any:
+    try:
+        return daemon.status().get("assist")
+    except (OSError, ValueError) as exc:  # written as we read it
+        return repr(exc)
 
 
 def _log_notes(log: str) -> list[str]:
     """The daemon's warnings about its assists and links, for the report."""
-    keys = ("ASSIST", "stale", "WARNING", "ERROR")
+    keys = ("ASSIST", "stale", "WARNING", "ERROR", "oscillat")
     lines = [line for line in log.splitlines()
              if any(key in line for key in keys) and "counters" not in line]
-    return lines[:20]
+    return lines[:40]
 
 
-def fly_ardusub(sitl: Sitl, frame: Frame) -> Figures:
+def fly_ardusub(sitl: Sitl, frame: Frame, records: dict[str, Record] | None = None) -> Figures:
     """ArduSub's own ALT_HOLD and STABILIZE fly the manoeuvres, the script handing the outputs
     back to ArduSub's mixer (RVA_FALLBACK 1) since no daemon commands them."""
     figures = Figures("ardusub")
@@ -446,7 +533,7 @@ def fly_ardusub(sitl: Sitl, frame: Frame) -> Figures:
             MAV_CMD_COMPONENT_ARM_DISARM, 1, FORCE_ARM))
         assert (MAV_CMD_COMPONENT_ARM_DISARM, 0) in armed.acks, armed.acks
         pilot.fly(CENTRED, 2.0)
-        fly_assists(pilot, figures, DEPTH_HOLD)
+        fly_assists(pilot, figures, DEPTH_HOLD, records)
     finally:
         pilot.fly(CENTRED, 0.5, first=lambda: pilot.command(
             MAV_CMD_COMPONENT_ARM_DISARM, 0, FORCE_ARM))

@@ -193,14 +193,16 @@ def _free_udp_port() -> int:
 
 @contextmanager
 def booted_sitl(work: Path, *, model: str = "vectored", defaults_name: str = "sub.parm",
-                install_script: bool = True, params: str = "") -> Iterator[Sitl]:
+                install_script: bool = True, params: str = "",
+                home: str | None = None) -> Iterator[Sitl]:
     """ArduSub SITL running our script in `work`, SERVO_OUTPUT_RAW at 200 Hz; stopped after.
 
     `model` is SITL's ``--model`` and `defaults_name` the defaults file beside
     ``ARDUSUB_SITL_DEFAULTS`` (``sub-6dof.parm`` for ``vectored_6dof``: with ``sub.parm`` the
     autopilot would stay on the vectored frame). Without `install_script` the script is neither
     copied nor enabled, nor waited for: whoever uses the SITL installs it (``setup-autopilot``).
-    `params` (``NAME VALUE`` lines) are added to the defaults.
+    `params` (``NAME VALUE`` lines) are added to the defaults. `home` is SITL's ``--home``
+    (``lat,lon,alt_m,heading_deg``); without it SITL starts at its default location.
     """
     binary, defaults = sitl_paths()
     if defaults_name != defaults.name:
@@ -219,7 +221,8 @@ def booted_sitl(work: Path, *, model: str = "vectored", defaults_name: str = "su
     log_path = work / "sitl.log"
     argv = [str(binary), "--model", model, "--defaults", f"{defaults},{ours}", "-I0",
             "--serial0", f"udpclient:127.0.0.1:{peer.port}",
-            "--serial1", f"udpclient:127.0.0.1:{daemon_port}", "--serial2", "none"]
+            "--serial1", f"udpclient:127.0.0.1:{daemon_port}", "--serial2", "none",
+            *(["--home", home] if home is not None else [])]
     with log_path.open("wb") as log:
         proc = subprocess.Popen(argv, cwd=work, stdout=log, stderr=subprocess.STDOUT,
                                 stdin=subprocess.DEVNULL)

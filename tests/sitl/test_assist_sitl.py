@@ -7,8 +7,9 @@ its ``vectored`` frame with ``config/bluerov2.yaml`` and on ``vectored_6dof`` wi
 the daemon runs the shipped config (pilot gain 0.5, ArduSub's ``JS_GAIN_DEFAULT``). A pilot at
 20 Hz flies the manoeuvres of assist_flights.py through the daemon, then straight to ArduSub;
 both are measured on ArduSub's own telemetry (GLOBAL_POSITION_INT ``relative_alt``, ATTITUDE,
-SERVO_OUTPUT_RAW). Each figure must meet the issue's target and trail ArduSub's own by no more
-than 2 cm / 1°. Real time: about four minutes per frame, flown once per frame (module fixture).
+SERVO_OUTPUT_RAW), every hold after a dive to 3 m. Each figure must meet the issue's target and
+trail ArduSub's own by no more than 2 cm / 1°. Real time: about five minutes per frame, flown
+once per frame (module fixture).
 """
 
 from __future__ import annotations
@@ -20,9 +21,11 @@ from typing import Any
 import pytest
 
 from tests.sitl.assist_flights import (
+    DEPTH_STEP_M,
     FRAMES,
     MARGIN,
     TARGETS,
+    WORKING_DEPTH_M,
     Figures,
     fly_ardusub,
     fly_daemon,
@@ -51,8 +54,25 @@ def flights(request: pytest.FixtureRequest,
 
 
 def test_daemon_stays_in_its_modes(flights: Flights) -> None:
+    """No drop out of DEPTH HOLD or STABILIZE, no oscillation-guard trip, the dive made."""
     ours, _, _ = flights
     assert ours.notes == [], ours.notes
+    assert not [line for line in ours.log if "oscillating" in line], ours.log
+
+
+def test_the_flights_hold_below_the_surface_layer(flights: Flights) -> None:
+    ours, theirs, _ = flights
+    for figures in (ours, theirs):
+        assert figures.working_depth_m is not None, figures.notes
+        assert figures.working_depth_m >= WORKING_DEPTH_M - 0.1, figures.trace
+
+
+def test_the_commanded_depth_moves_both(flights: Flights) -> None:
+    """The step is no figure of a hold that ignored it: both go about 0.5 m deeper."""
+    ours, theirs, _ = flights
+    for figures in (ours, theirs):
+        assert figures.step_moved_m is not None, figures.notes
+        assert abs(figures.step_moved_m - DEPTH_STEP_M) <= 0.1, (figures.pilot, figures.trace)
 
 
 def test_daemon_flies_on_the_autopilots_depth(flights: Flights) -> None:
