@@ -22,6 +22,10 @@ roll K, pitch M, yaw N). A DOF no subsystem drives (pitch on the standard BlueRO
 alone. Bumpless engagement: an axis taken over starts with its integral term at the command the
 axis had (pilot plus correction), its target at the value reached, so a vehicle at rest sees no
 step; an axis given back is released (target and integral forgotten).
+
+Never thrash: every cycle the loops' outputs and hold errors go to the oscillation guard
+(:mod:`service.assist.guard`); an axis that limit-cycles drops the mode to MANUAL, as a stale
+sensor does, and only a new mode request engages the assists again.
 """
 
 from __future__ import annotations
@@ -32,9 +36,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from allocator import Vehicle
+from service.assist.design import REFERENCE_DYNAMICS, axis_inertias, gain_scales
 from service.assist.errors import AssistError
 from service.assist.gains import AssistGains
-from service.assist.hold import HoldAxis, HoldPhase
+from service.assist.guard import AxisReading, GuardAxis, OscillationGuard
+from service.assist.hold import HoldAxis, HoldPhase, wrap_pi
 from service.assist.modes import AssistMode, ModeChange
 from service.assist.pid import PidAxis, PidTerms
 from service.assist.saturation import (
@@ -51,6 +57,9 @@ _X, _Y, _Z, _K, _M, _N = range(6)
 _DT_MAX_S = 0.1  # a longer gap between updates is integrated as this much
 _ZERO6: tuple[float, ...] = (0.0,) * 6
 _AXIS_ABSENT = 32767  # MANUAL_CONTROL: INT16_MAX = axis not present
+# A large hold error (after a tug, a saturation) is closed at no more than this, whatever the
+# pilot's climb rate: the loop's P term is bounded to kd times it (service.assist.pid).
+_HOLD_CLOSING_RATE_M_S = 0.5
 
 
 @dataclass(frozen=True)
@@ -91,6 +100,7 @@ class AssistOutput:
     integrators: tuple[float, float, float, float]  # depth (N), roll, pitch, yaw (N·m)
     frozen: tuple[bool, bool, bool, bool]  # that integrator was held at a saturation
     blocked: tuple[int, ...]  # per DOF, from the feedback (see service.assist.saturation)
+    guard_tripped: GuardAxis | None = None  # the oscillation trip in force (service.assist.guard)
 
 
 def _shaped(stick: float, band: float) -> float:
@@ -103,17 +113,27 @@ class AssistController:
     """Mode, targets and loops of the assists for one vehicle (see the module docstring)."""
 
     def __init__(self, gains: AssistGains | None = None, *,
-                 owners: Sequence[int | None] = (0, 0, 0, 0, 0, 0)) -> None:
-        """``owners``: per DOF the subsystem driving it, None if none (see :meth:`for_vehicle`)."""
+                 owners: Sequence[int | None] = (0, 0, 0, 0, 0, 0),
+                 scales: Sequence[float] = (1.0, 1.0, 1.0, 1.0)) -> None:
+        """``owners``: per DOF the subsystem driving it, None if none; ``scales``: per axis
+        (depth, roll, pitch, yaw) the factor on the reference vehicle's gains (see
+        :meth:`for_vehicle`)."""
         if len(owners) != 6:
             raise AssistError(f"owners: one entry per DOF, got {len(owners)}")
+        if len(scales) != 4 or not all(math.isfinite(f) and f > 0.0 for f in scales):
+            raise AssistError(f"scales: four factors > 0, got {tuple(scales)!r}")
         self.gains = gains or AssistGains()
         self.owners = tuple(owners)
+        self.scales = (float(scales[0]), float(scales[1]), float(scales[2]), float(scales[3]))
+        reference = axis_inertias(REFERENCE_DYNAMICS)
+        # depth (kg), roll, pitch, yaw (kg·m²): what a deceleration fed forward is multiplied by
+        self._inertias = tuple(j * f for j, f in zip(reference, self.scales, strict=True))
         g = self.gains
-        self._depth = HoldAxis(PidAxis(g.depth()), angular=False)
-        self._yaw = HoldAxis(PidAxis(g.yaw()), angular=True)
-        self._roll = PidAxis(g.roll())
-        self._pitch = PidAxis(g.pitch())
+        self._depth = HoldAxis(PidAxis(g.depth().scaled(self.scales[0])), angular=False,
+                               floor=g.surface_depth_m, floor_rate=_HOLD_CLOSING_RATE_M_S)
+        self._yaw = HoldAxis(PidAxis(g.yaw().scaled(self.scales[3])), angular=True)
+        self._roll = PidAxis(g.roll().scaled(self.scales[1]))
+        self._pitch = PidAxis(g.pitch().scaled(self.scales[2]))
         self._mode = AssistMode.MANUAL
         self._pending = False  # a newly accepted mode is engaged on the next update
         self._previous_mode = AssistMode.MANUAL
@@ -122,11 +142,15 @@ class AssistController:
         self._last_total: tuple[float, ...] = _ZERO6  # pilot + correction, last cycle
         self._last_correction: tuple[float, ...] = _ZERO6
         self._queued_depth_m: float | None = None  # commanded before the mode was engaged
+        self.guard = OscillationGuard()  # trips to MANUAL on a limit cycle (configure() it)
 
     @classmethod
     def for_vehicle(cls, vehicle: Vehicle, gains: AssistGains | None = None) -> AssistController:
-        """A controller for ``vehicle``'s subsystems (DOFs no thruster drives are not used)."""
-        return cls(gains, owners=subsystem_of_dof(vehicle))
+        """A controller for ``vehicle``'s subsystems (DOFs no thruster drives are not used),
+        its gains scaled to the vehicle file's ``dynamics`` (the same closed loop on a heavier
+        or lighter vehicle, :func:`service.assist.design.gain_scales`)."""
+        return cls(gains, owners=subsystem_of_dof(vehicle),
+                   scales=gain_scales(vehicle.dynamics))
 
     # -- mode ------------------------------------------------------------------------------
     @property
@@ -145,6 +169,7 @@ class AssistController:
             text = f"ASSIST: {mode.label} refused: no {missing}"
             self._events.append(text)
             return ModeChange.REFUSED, text
+        self.guard.reset()  # the pilot's own request: an oscillation trip no longer holds
         self._previous_mode, self._mode, self._pending = self._mode, mode, True
         text = f"ASSIST: mode {mode.label}"
         self._events.append(text)
@@ -160,10 +185,14 @@ class AssistController:
     def set_gains(self, gains: AssistGains) -> None:
         """New gains from now on; integral terms kept (bounded by the new limits)."""
         self.gains = gains
-        for pid, axis in ((self._depth.pid, gains.depth()), (self._yaw.pid, gains.yaw()),
-                          (self._roll, gains.roll()), (self._pitch, gains.pitch())):
+        f = self.scales
+        for pid, axis in ((self._depth.pid, gains.depth().scaled(f[0])),
+                          (self._yaw.pid, gains.yaw().scaled(f[3])),
+                          (self._roll, gains.roll().scaled(f[1])),
+                          (self._pitch, gains.pitch().scaled(f[2]))):
             pid.gains = axis
             pid.reset(pid.integrator)
+        self._depth.set_floor(gains.surface_depth_m)
 
     def set_depth_target(self, depth_m: float, snapshot: EstimateSnapshot) -> bool:
         """Go to ``depth_m`` (m, down) at the pilot's climb or descent rate and hold it, in
@@ -226,8 +255,9 @@ class AssistController:
             stick = _shaped(sticks.yaw, g.yaw_band)
             rate_cmd = None if stick == 0.0 else stick * g.yaw_rate_max_rad_s
             terms = self._yaw.step(now_s, dt, att.yaw_rad, yaw_rate, rate_cmd, blocked[_N],
-                                   g.yaw_settle_rad_s, g.settle_timeout_s, g.yaw_rate_max_rad_s)
-            ff = 0.0 if rate_cmd is None else g.yaw_rate_ff_nms_rad * rate_cmd
+                                   g.yaw_settle_rad_s, g.settle_timeout_s, g.yaw_rate_max_rad_s,
+                                   brake_accel=g.yaw_brake_rad_s2, inertia=self._inertias[3])
+            ff = 0.0 if rate_cmd is None else g.yaw_rate_ff_nms_rad * self.scales[3] * rate_cmd
             n_total = min(max(terms.output + ff, -g.yaw_out_max_nm), g.yaw_out_max_nm)
             corr[_N], frozen[3] = n_total - pilot[_N], terms.frozen
         if self._mode is AssistMode.DEPTH_HOLD and snapshot.depth_m is not None:
@@ -240,6 +270,8 @@ class AssistController:
             corr[_Y] += along * down_b[1]
             corr[_Z] += along * down_b[2] - pilot[_Z]
             frozen[0] = terms.frozen
+        if self._watch(now_s, sticks, pilot, corr, att, snapshot.depth_m, blocked):
+            return self._finish(pilot, _ZERO6, blocked, tuple(frozen))
         return self._finish(pilot, tuple(corr), blocked, tuple(frozen))
 
     # -- helpers ---------------------------------------------------------------------------
@@ -265,7 +297,9 @@ class AssistController:
             rate_cmd = -stick * (g.climb_rate_max_m_s if stick > 0.0 else g.descent_rate_max_m_s)
         return self._depth.step(now_s, dt, depth_m, depth_rate, rate_cmd, blocked[_Z],
                                 g.depth_settle_m_s, g.settle_timeout_s,
-                                min(g.climb_rate_max_m_s, g.descent_rate_max_m_s))
+                                min(g.climb_rate_max_m_s, g.descent_rate_max_m_s,
+                                    _HOLD_CLOSING_RATE_M_S),
+                                brake_accel=g.depth_brake_m_s2, inertia=self._inertias[0])
 
     def _supervise(self, snap: EstimateSnapshot) -> None:
         """Stale sensors in an assisted mode: back to MANUAL, with the reason as a status text."""
@@ -280,6 +314,44 @@ class AssistController:
         since = f" for {age:.1f} s" if math.isfinite(age) else ""
         self._events.append(f"ASSIST: no {what}{since}, MANUAL")
         self._previous_mode, self._mode, self._pending = self._mode, AssistMode.MANUAL, True
+
+    def _watch(self, now_s: float, sticks: PilotSticks, pilot: tuple[float, ...],
+               corr: Sequence[float], att: Attitude, depth_m: float | None,
+               blocked: Sequence[int]) -> bool:
+        """This cycle's loops to the oscillation guard; on a trip back to MANUAL (as on a stale
+        sensor) with the axis as a status text. Whether it tripped."""
+        g = self.gains
+        readings: dict[GuardAxis, AxisReading] = {}
+        for axis, dof, stick, angle, bound in (
+                (GuardAxis.ROLL, _K, sticks.roll, att.roll_rad, g.roll_out_max_nm),
+                (GuardAxis.PITCH, _M, sticks.pitch, att.pitch_rad, g.pitch_out_max_nm)):
+            if self.owners[dof] is not None and abs(stick) <= g.yaw_band:  # the loop ran
+                readings[axis] = AxisReading(corr[dof], bound, blocked[dof], -angle)
+        if self.owners[_N] is not None:  # the heading loop's moment is the whole N
+            readings[GuardAxis.YAW] = AxisReading(
+                pilot[_N] + corr[_N], g.yaw_out_max_nm, blocked[_N],
+                self._held_error(self._yaw, att.yaw_rad), _shaped(sticks.yaw, g.yaw_band))
+        if self._mode is AssistMode.DEPTH_HOLD and depth_m is not None:
+            # the depth loop's vertical force: the total body force along the down axis
+            down_b = self._down_b(att.roll_rad, att.pitch_rad)
+            force = sum(d * (p + c) for d, p, c in zip(down_b, pilot[:3], corr[:3], strict=True))
+            readings[GuardAxis.DEPTH] = AxisReading(
+                force, g.depth_out_max_n, blocked[_Z], self._held_error(self._depth, depth_m),
+                _shaped(sticks.throttle, g.throttle_band))
+        tripped = self.guard.update(now_s, readings)
+        if tripped is None:
+            return False
+        self._events.append(f"ASSIST: {tripped.label} oscillating, MANUAL")
+        self._previous_mode, self._mode, self._pending = self._mode, AssistMode.MANUAL, True
+        return True
+
+    @staticmethod
+    def _held_error(axis: HoldAxis, value: float) -> float | None:
+        """The error to a steady held reference; None while the stick is in use, settling or
+        a commanded target is on its way."""
+        if axis.phase is not HoldPhase.HOLD or axis.target is None or axis.target != axis.goal:
+            return None
+        return wrap_pi(axis.target - value) if axis.angular else axis.target - value
 
     def _engage(self, now_s: float, snap: EstimateSnapshot) -> None:
         """Capture targets and seed integral terms of the axes the new mode takes over."""
@@ -339,4 +411,5 @@ class AssistController:
                          self._pitch.integrator, self._yaw.pid.integrator),
             frozen=(frozen[0], frozen[1], frozen[2], frozen[3]),
             blocked=blocked,
+            guard_tripped=self.guard.tripped,
         )

@@ -62,25 +62,32 @@ class AssistGains:
     roll_kp_nm_rad: float = 4.83
     roll_ki_nm_rads: float = 4.57
     roll_kd_nms_rad: float = 2.55
-    roll_i_max_nm: float = 4.0
+    roll_i_max_nm: float = 8.0
     roll_out_max_nm: float = 8.0
     pitch_kp_nm_rad: float = 3.93
     pitch_ki_nm_rads: float = 3.72
     pitch_kd_nms_rad: float = 2.07
-    pitch_i_max_nm: float = 4.0
+    pitch_i_max_nm: float = 8.0
     pitch_out_max_nm: float = 8.0
     # Heading, output body moment N. ArduSub: ATC_ANG_YAW_P 6.0, ATC_RAT_YAW_P 0.18, _I 0.018.
     yaw_kp_nm_rad: float = 6.37
     yaw_ki_nm_rads: float = 6.03
     yaw_kd_nms_rad: float = 3.36
-    yaw_i_max_nm: float = 4.0
+    yaw_i_max_nm: float = 15.0
     yaw_out_max_nm: float = 15.0
     yaw_rate_ff_nms_rad: float = 1.0  # feed-forward of the commanded yaw rate
-    # Sticks. ArduSub: PILOT_SPEED_UP 500 cm/s, PILOT_SPEED_DN 0 (= up), THR_DZ 100 of 0..1000
+    # Sticks. ArduSub: PILOT_SPEED_UP 100 cm/s, PILOT_SPEED_DN 0 (= up), THR_DZ 100 of 0..1000
     # scaled by the pilot gain (JS_GAIN_DEFAULT 0.5): a band of ±0.1 of the half range.
-    climb_rate_max_m_s: float = 0.5
-    descent_rate_max_m_s: float = 0.5
+    climb_rate_max_m_s: float = 1.0
+    descent_rate_max_m_s: float = 1.0
     yaw_rate_max_rad_s: float = math.radians(45.0)
+    # The stop after a stick returns: a reference decelerating at this, the axis's inertia times
+    # it fed forward (ArduSub: PILOT_ACCEL_Z 100 cm/s²); 0 brakes on the derivative term alone.
+    depth_brake_m_s2: float = 1.0
+    yaw_brake_rad_s2: float = 8.0
+    # No depth target shallower than this (m): ArduSub's SURFACE_DEPTH, -10 cm, so the hold does
+    # not fight the half-submerged buoyancy at the surface.
+    surface_depth_m: float = 0.1
     throttle_band: float = 0.1  # |throttle| within this fraction of half travel: hold depth
     yaw_band: float = 0.05  # |yaw stick| within this: hold heading (also roll, pitch sticks)
     # Hold capture after the stick returns: once the rate is below these, or after the timeout
@@ -162,7 +169,9 @@ PARAM_IDS: dict[str, str] = {
     "yaw_i_max_nm": "AS_YAW_IMAX", "yaw_out_max_nm": "AS_YAW_MAX",
     "yaw_rate_ff_nms_rad": "AS_YAW_FF",
     "climb_rate_max_m_s": "AS_SPEED_UP", "descent_rate_max_m_s": "AS_SPEED_DN",
-    "yaw_rate_max_rad_s": "AS_YAW_RATE", "throttle_band": "AS_THR_DZ", "yaw_band": "AS_YAW_DZ",
+    "yaw_rate_max_rad_s": "AS_YAW_RATE", "depth_brake_m_s2": "AS_DEP_BRAKE",
+    "yaw_brake_rad_s2": "AS_YAW_BRAKE", "surface_depth_m": "AS_SURF_DEPTH",
+    "throttle_band": "AS_THR_DZ", "yaw_band": "AS_YAW_DZ",
     "depth_settle_m_s": "AS_DEP_SETTLE", "yaw_settle_rad_s": "AS_YAW_SETTLE",
     "settle_timeout_s": "AS_SETTLE_T", "tilt_ff": "AS_TILT_FF",
 }

@@ -180,7 +180,8 @@ def test_throttle_outside_its_band_commands_a_climb_rate() -> None:
     b.step()
     up = b.step(sticks=PilotSticks(throttle=1.0))
     g = b.ctl.gains
-    assert up[2] == pytest.approx(-g.depth_kd_ns_m * g.climb_rate_max_m_s, abs=0.5)
+    assert up[2] == pytest.approx(-min(g.depth_kd_ns_m * g.climb_rate_max_m_s, g.depth_out_max_n),
+                                  abs=0.5)
     assert b.out.depth_target_m is None
     assert b.step(sticks=PilotSticks(throttle=0.08))[2] == pytest.approx(0.0, abs=0.5)
 
