@@ -12,7 +12,10 @@ endpoint's receive time; the streams are asked for (MAV_CMD_SET_MESSAGE_INTERVAL
 (ArduPilot forgets the intervals). Modes: parameter ``AS_MODE`` (ArduSub's numbers: 19 MANUAL,
 0 STABILIZE, 2 DEPTH HOLD), MAV_CMD_DO_SET_MODE addressed to our component (param2 the custom
 mode; DENIED with the reason as STATUSTEXT), shown in our HEARTBEAT's custom_mode. Gains:
-the ``AS_*`` parameters of `AssistGains`, live. A commanded depth in DEPTH HOLD:
+the ``AS_*`` parameters of `AssistGains`, live. The oscillation guard (`service.assist.guard`,
+thresholds ``AS_GUARD*``, live): a loop that limit-cycles drops the assists to MANUAL with
+``ASSIST: <AXIS> oscillating, MANUAL`` as STATUSTEXT; trips counted per axis in the status
+file's ``assist.guard``. A commanded depth in DEPTH HOLD:
 SET_POSITION_TARGET_GLOBAL_INT (alt) or SET_POSITION_TARGET_LOCAL_NED (z) addressed to our
 component (`service.daemon.position_target`; a refusal is counted, logged and said as
 STATUSTEXT, rate-limited). See ``docs/assist.md``.
@@ -35,6 +38,7 @@ from service.assist import (
     AssistError,
     AssistGains,
     AssistMode,
+    GuardConfig,
     ModeChange,
     PilotSticks,
     SaturationFeedback,
@@ -43,7 +47,7 @@ from service.assist import (
     subsystem_of_dof,
 )
 from service.daemon.position_target import PositionTargetCounters, depth_request
-from service.params.assist_params import GAIN_IDS, MODE_PARAM
+from service.params.assist_params import GAIN_IDS, GUARD_IDS, MODE_PARAM
 
 __all__ = ["DaemonAssists"]
 
@@ -72,6 +76,12 @@ class DaemonAssists:
             _log.warning("assist gains from the parameters refused (%s): defaults used", exc)
             gains = AssistGains()
         self.controller = AssistController.for_vehicle(vehicle, gains)
+        try:
+            guard = GuardConfig.from_params({k: v for k, v in values.items() if k in GUARD_IDS})
+        except AssistError as exc:
+            _log.warning("oscillation guard from the parameters refused (%s): defaults used", exc)
+            guard = GuardConfig()
+        self.controller.guard.configure(guard)
         self.feedback: SaturationFeedback = NO_SATURATION
         self.sticks = PilotSticks.from_manual_control(0, 0, 500, 0)
         self.notify = notify  # (MAV_SEVERITY, text): ThrustControl's notices, said by the daemon
@@ -165,6 +175,14 @@ class DaemonAssists:
                 if change is ModeChange.REFUSED:
                     self._sync_param()
             return
+        if name in GUARD_IDS:
+            try:
+                guard = GuardConfig.from_params({name: value}, self.controller.guard.config)
+            except AssistError as exc:
+                self.notify(_WARNING, f"ASSIST: {name} refused: {exc}"[:50])
+                return
+            self.controller.guard.configure(guard)
+            return
         try:
             gains = AssistGains.from_params({name: value}, self.controller.gains)
         except AssistError as exc:
@@ -231,9 +249,10 @@ class DaemonAssists:
                          self.feedback, engaged=engaged)
         if out.events:
             for text in out.events:
-                self.notify(_WARNING if "refused" in text or "no " in text else _INFO, text)
+                warn = "refused" in text or "no " in text or "oscillating" in text
+                self.notify(_WARNING if warn else _INFO, text)
             if out.mode is AssistMode.MANUAL:
-                self._sync_param()  # a stale-sensor drop
+                self._sync_param()  # a stale-sensor drop or an oscillation trip
         self.last_depth_target_m = out.depth_target_m
         self.last_heading_target_rad = out.heading_target_rad
         self._engaged = engaged
@@ -269,4 +288,24 @@ class DaemonAssists:
             "stream_requests": self.stream_requests_sent,
             "accepted": dict(self.estimate.accepted),
             "position_targets": self.targets.as_dict(),
+            "guard": self.guard_status(),
         }
+
+    def guard_status(self) -> dict[str, Any]:
+        """The oscillation guard: on or off, trips per axis, the trip in force (the axis, or
+        None) and the last trip's axis, criterion and time (``last_age_s`` ago by the daemon's
+        clock, ``last_time_unix`` by the wall clock)."""
+        guard = self.controller.guard
+        status: dict[str, Any] = {
+            "enabled": guard.config.enabled,
+            "trips": {axis.value: n for axis, n in guard.trips.items()},
+            "tripped": None if guard.tripped is None else guard.tripped.value,
+            "last_axis": None, "last_criterion": None, "last_age_s": None,
+            "last_time_unix": None,
+        }
+        if guard.last_trip is not None:
+            axis, criterion, at_s = guard.last_trip
+            age_s = max(time.monotonic() - at_s, 0.0)
+            status.update(last_axis=axis.value, last_criterion=criterion.value,
+                          last_age_s=age_s, last_time_unix=time.time() - age_s)
+        return status

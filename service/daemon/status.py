@@ -24,7 +24,10 @@ force (thrusters enabled and reversed); ``supply``: the supply voltage in use, i
 `service.daemon.battery.BatteryCounters`; ``command``: the command now sent (thrust_n, pwm_us,
 command_norm, scale, feasible); ``failsafe_action``: FS_ACTION's action, whether it holds depth
 now, FS_HOLD_S;
-``assist``: the pilot assist mode, depth, depth and heading targets, stream requests sent.
+``assist``: the pilot assist mode, depth, depth and heading targets, stream requests sent,
+``guard`` (the oscillation guard: ``enabled``, ``trips`` per axis depth/roll/pitch/yaw, ``tripped``
+the axis of the trip in force or null, ``last_axis``, ``last_criterion``, ``last_age_s``,
+``last_time_unix`` of the latest trip, null before one).
 """
 
 from __future__ import annotations
@@ -169,7 +172,9 @@ def write_daemon_status(daemon: Daemon) -> None:
 def log_counters(status: dict[str, Any]) -> None:
     """The counters of a status, as one log line."""
     keys = ("links", "daemon", "pilot", "output", "params")
-    _log.info("counters %s", json.dumps({k: status[k] for k in keys}, separators=(",", ":")))
+    counters = {k: status[k] for k in keys}
+    counters["assist_guard_trips"] = status["assist"]["guard"]["trips"]
+    _log.info("counters %s", json.dumps(counters, separators=(",", ":")))
 
 
 def make_mqtt_link(daemon: Daemon) -> Any:

@@ -19,6 +19,8 @@ from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictFloat, Stri
 
 __all__ = [
     "SCHEMAS",
+    "AssistPayload",
+    "GuardPayload",
     "ParamsPayload",
     "SupplyPayload",
     "TelemetryPayload",
@@ -96,6 +98,46 @@ class SupplyPayload(BaseModel):
     measured_age_s: Value | None = Field(description="age of the last accepted sample, s")
 
 
+GuardAxisName = Literal["depth", "roll", "pitch", "yaw"]
+
+
+class GuardTrips(BaseModel):
+    """Oscillation-guard trips per axis since the daemon started."""
+
+    model_config = _CLOSED
+    depth: StrictInt = Field(ge=0)
+    roll: StrictInt = Field(ge=0)
+    pitch: StrictInt = Field(ge=0)
+    yaw: StrictInt = Field(ge=0)
+
+
+class GuardPayload(BaseModel):
+    """The assists' oscillation guard (``service.assist.guard``, parameters ``AS_GUARD*``)."""
+
+    model_config = _CLOSED
+    enabled: StrictBool = Field(description="AS_GUARD")
+    trips: GuardTrips
+    tripped: GuardAxisName | None = Field(description=(
+        "the axis whose oscillation dropped the assists to MANUAL, until the next mode request "
+        "(null: no trip in force)"))
+    last_axis: GuardAxisName | None = Field(description="the latest trip's axis (null: none)")
+    last_criterion: Literal["saturated_reversals", "hold_swing"] | None = Field(description=(
+        "saturated_reversals: the correction reversing at its bound; hold_swing: the held "
+        "value swinging beyond its bound"))
+    last_age_s: Value | None = Field(description="time since the latest trip, s")
+    last_time_unix: Value | None = Field(description="the latest trip, s since the epoch")
+
+
+class AssistPayload(BaseModel):
+    """The pilot assists (the status file's ``assist``); only the mode and the guard are
+    declared, the other keys (depth, targets, stream requests, counters) are as there."""
+
+    model_config = ConfigDict(extra="allow", strict=True)
+    mode: Literal["MANUAL", "STABILIZE", "DEPTH HOLD"]
+    custom_mode: StrictInt = Field(description="ArduSub's number: 19, 0 or 2")
+    guard: GuardPayload
+
+
 class TelemetryPayload(BaseModel):
     """``telemetry/allocation``: the daemon's status snapshot plus ``seq`` and ``t_unix_s``.
 
@@ -113,6 +155,7 @@ class TelemetryPayload(BaseModel):
         "stick counters, the pilot gain in force (`gain`, `gain_limits`), the daemon's buttons "
         "and their press counters"))
     supply: SupplyPayload
+    assist: AssistPayload
     allocation: dict[str, Any] | None
 
 

@@ -118,3 +118,52 @@ def test_a_commanded_depth_is_taken_in_depth_hold_only(
     finally:
         sensors.stop.set()
         sensors.join()
+
+
+def _fly(gcs: MavPeer, seconds: float, word: str = "") -> Any:
+    """Centred sticks for ``seconds`` (the loops engaged); the first STATUSTEXT with ``word``."""
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        gcs.send(gcs.mav.manual_control_encode(1, 0, 0, 500, 0, 0))
+        said = gcs.recv("STATUSTEXT", 0.05, lambda m: bool(word) and word in m.text)
+        if said is not None:
+            return said
+    return None
+
+
+def test_an_oscillating_roll_drops_to_manual_once_and_the_pilot_may_ask_again(
+        start: Any, gcs_for: Any, autopilot: FakeArduSub) -> None:
+    daemon = start(ARMED)
+    gcs = gcs_for(daemon)
+    sensors = SensorFeed(autopilot)
+    sensors.start()
+    try:
+        time.sleep(0.5)
+        assert _set_mode(gcs, 0) == int(mavlink2.MAV_RESULT_ACCEPTED)
+        assert _fly(gcs, 1.0, "oscillating") is None  # level: nothing to see
+        status = daemon.wait_status(lambda s: s["assist"]["mode"] == "STABILIZE")
+        assert status["assist"]["guard"]["trips"] == {"depth": 0, "roll": 0, "pitch": 0,
+                                                      "yaw": 0}
+        sensors.roll_rocking_rad = 0.35  # ±20° at 3 Hz: the roll loop bangs to its bound
+        said = _fly(gcs, 5.0, "oscillating")
+        assert said is not None and said.text == "ASSIST: ROLL oscillating, MANUAL"
+        assert said.severity == mavlink2.MAV_SEVERITY_WARNING
+        assert gcs.recv("HEARTBEAT", 3.0, lambda m: m.custom_mode == 19) is not None
+        _fly(gcs, 1.5)  # still rocking: it stays in MANUAL, said once
+        guard = daemon.wait_status(lambda s: s["assist"]["mode"] == "MANUAL")["assist"]["guard"]
+        assert guard["trips"]["roll"] == 1 and guard["tripped"] == "roll"
+        assert guard["last_axis"] == "roll"
+        assert guard["last_criterion"] in ("saturated_reversals", "hold_swing")
+        assert 0.0 <= guard["last_age_s"] < 10.0
+        assert abs(guard["last_time_unix"] + guard["last_age_s"] - time.time()) < 5.0
+        # The pilot asks again: accepted, the trip cleared; switched off, rocking is let be.
+        gcs.send(gcs.mav.param_set_encode(1, 191, b"AS_GUARD", 0.0, 9))
+        assert gcs.recv("PARAM_VALUE", 2.0, lambda m: m.param_id == "AS_GUARD") is not None
+        assert _set_mode(gcs, 0) == int(mavlink2.MAV_RESULT_ACCEPTED)
+        assert _fly(gcs, 2.5, "oscillating") is None
+        guard = daemon.wait_status(lambda s: s["assist"]["mode"] == "STABILIZE"
+                                   and s["assist"]["guard"]["tripped"] is None)["assist"]["guard"]
+        assert guard["enabled"] is False and guard["trips"]["roll"] == 1
+    finally:
+        sensors.stop.set()
+        sensors.join()

@@ -3,14 +3,20 @@
 from __future__ import annotations
 
 import json
+import time
 from importlib import resources
+from pathlib import Path
 
 import pytest
 from pydantic import ValidationError
 
+from allocator.vehicle_config import load_vehicle
+from service.assist import AxisReading, GuardAxis
+from service.daemon.assists import DaemonAssists
 from service.mqtt.messages import apply_tuning_request, params_payload
 from service.mqtt.payloads import (
     SCHEMAS,
+    AssistPayload,
     ParamsPayload,
     TuningRequest,
     TuningResult,
@@ -68,3 +74,19 @@ def test_request_schema_takes_numbers_and_an_id_and_refuses_the_rest() -> None:
     for bad in (b'{"PILOT_EXPO": "0.3"}', b'{"PILOT_EXPO": true}', too_long_id):
         with pytest.raises(ValidationError):
             TuningRequest.model_validate_json(bad)
+
+
+def test_the_assists_status_fits_the_telemetry_schema_before_and_after_a_trip() -> None:
+    vehicle = load_vehicle(Path(__file__).resolve().parents[2] / "config" / "bluerov2.yaml")
+    assists = DaemonAssists(vehicle, {"AS_GUARD_SWING": 4.0}, lambda severity, text: None)
+    assert assists.controller.guard.config.hold_swings == 4  # seeded from the parameters
+    before = AssistPayload.model_validate_json(json.dumps(assists.status()))
+    assert before.guard.last_axis is None and before.guard.trips.yaw == 0
+    t = time.monotonic()
+    for k in range(100):  # a saturated yaw moment reversing at 4 Hz, for 2 s
+        side = 1.0 if (k // 6) % 2 == 0 else -1.0
+        assists.controller.guard.update(t + 0.02 * k,
+                                        {GuardAxis.YAW: AxisReading(15.0 * side, 15.0)})
+    after = AssistPayload.model_validate_json(json.dumps(assists.status()))
+    assert after.guard.trips.yaw == 1 and after.guard.tripped == "yaw"
+    assert after.guard.last_axis == "yaw" and after.guard.last_criterion == "saturated_reversals"

@@ -15,6 +15,7 @@ end-to-end tests. `SCRIPT_SETUP` and `PASSTHROUGH_SETUP` are the documented set-
 from __future__ import annotations
 
 import contextlib
+import math
 import queue
 import socket
 import threading
@@ -176,19 +177,26 @@ class FakeArduSub(MavPeer):
 
 class SensorFeed(threading.Thread):
     """ATTITUDE and SCALED_PRESSURE2 (2 m deep) at 25 Hz from the autopilot, until `stop` is set
-    (`depth_on` False: the pressure stops, the attitude goes on); what the assists need."""
+    (`depth_on` False: the pressure stops, the attitude goes on); what the assists need.
+    `roll_rocking_rad` > 0: the roll swings that much either side at `roll_rocking_hz`."""
 
     def __init__(self, autopilot: FakeArduSub) -> None:
         super().__init__(daemon=True)
         self.autopilot = autopilot
         self.depth_on = True
+        self.roll_rocking_rad = 0.0
+        self.roll_rocking_hz = 3.0
         self.stop = threading.Event()
 
     def run(self) -> None:
         t0 = time.monotonic()
         while not self.stop.wait(0.04):
-            ms = round((time.monotonic() - t0) * 1000)
-            self.autopilot.send(mavlink2.MAVLink_attitude_message(ms, 0.0, 0.0, 0.5, 0, 0, 0))
+            t = time.monotonic() - t0
+            ms = round(t * 1000)
+            w = 2.0 * math.pi * self.roll_rocking_hz
+            roll, p = (self.roll_rocking_rad * math.sin(w * t),
+                       self.roll_rocking_rad * w * math.cos(w * t))
+            self.autopilot.send(mavlink2.MAVLink_attitude_message(ms, roll, 0.0, 0.5, p, 0, 0))
             if self.depth_on:
                 self.autopilot.send(mavlink2.MAVLink_scaled_pressure2_message(
                     ms, 1013.25 + 1000 * 9.81 * 2.0 / 100.0, 0.0, 1500))
