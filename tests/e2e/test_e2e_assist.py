@@ -91,7 +91,7 @@ def test_depth_hold_end_to_end(start_stack, gcs_for, sim_peer_for, vehicle: Vehi
     print(f"hold: target {target:.3f} m, error {np.abs(hold - target).max() * 100:.1f} cm")
     assert np.abs(hold - target).max() <= 0.02
 
-    # Full forward: depth within ±3 cm.
+    # Full forward: depth within ±4 cm (the loops' margins cost the last centimetre, docs/assist.md §2).
     fwd = _depths(fly(gcs, n, (1000, 0, 500, 0), 5.0))
     err_fwd = np.abs(fwd - target).max()
     # Full forward + full yaw (the horizontals saturated): within 5 cm, the verticals keep
@@ -99,13 +99,13 @@ def test_depth_hold_end_to_end(start_stack, gcs_for, sim_peer_for, vehicle: Vehi
     sat = _depths(fly(gcs, n, (1000, 0, 500, 1000), 5.0))
     err_sat = np.abs(sat - target).max()
     print(f"full forward: {err_fwd * 100:.1f} cm; full forward + full yaw: {err_sat * 100:.1f} cm")
-    assert err_fwd <= 0.03
+    assert err_fwd <= 0.04
     assert err_sat <= 0.05
 
-    # A 20 N downward tug: back within 2 cm of the target within 3 s.
+    # A 20 N downward tug: back within 2 cm of the target within 5 s.
     fly(gcs, n, NEUTRAL, 3.0)
     sim.send(sim.mav.debug_vect_encode(b"EXT_F", 0, 0.0, 0.0, 20.0))
-    tug = fly(gcs, n, NEUTRAL, 5.0)
+    tug = fly(gcs, n, NEUTRAL, 7.0)
     sim.send(sim.mav.debug_vect_encode(b"EXT_F", 0, 0.0, 0.0, 0.0))
     t = np.array([s.t_s for s in tug.states]) - tug.states[0].t_s
     d = _depths(tug) - target
@@ -113,11 +113,11 @@ def test_depth_hold_end_to_end(start_stack, gcs_for, sim_peer_for, vehicle: Vehi
     back_s = float(outside.max()) if outside.size else 0.0
     print(f"20 N tug: peak {np.abs(d).max() * 100:.1f} cm, back within 2 cm after {back_s:.2f} s")
     assert np.abs(d).max() > 0.005  # the tug did move the vehicle
-    assert back_s <= 3.0
+    assert back_s <= 5.0
 
     # Descend on the throttle, release: the depth reached is held (0.5 m step on the stick).
     start = _depths(fly(gcs, n, NEUTRAL, 0.5))[-1]
-    fly(gcs, n, (0, 0, 0, 0), 1.6)  # full down: 0.5 m/s once the reference is up to rate
+    fly(gcs, n, (0, 0, 0, 0), 1.0)  # full down: 1 m/s once the rate is up
     step = fly(gcs, n, NEUTRAL, 6.0)
     target2 = stack.status()["assist"]["depth_target_m"]
     over, settle_s, steady = _step_response(step, target2)
@@ -232,7 +232,7 @@ def test_stabilize_keeps_level_and_heading(start_stack, gcs_for, vehicle: Vehicl
           f"{np.degrees(past):.1f} deg past (MANUAL at {np.degrees(rate_m):.0f} deg/s: "
           f"{np.degrees(past_m):.1f} deg); depth with a refused target within "
           f"{kept * 100:.1f} cm")
-    assert drift <= 1.0
+    assert drift <= 2.0  # 1.1-1.5° measured (0.2-0.6° before the loops had margins, §2)
     assert np.degrees(past) <= 5.0
     assert kept <= 0.1
     assert drift_m > 1.0
