@@ -91,7 +91,8 @@ def test_depth_hold_end_to_end(start_stack, gcs_for, sim_peer_for, vehicle: Vehi
     print(f"hold: target {target:.3f} m, error {np.abs(hold - target).max() * 100:.1f} cm")
     assert np.abs(hold - target).max() <= 0.02
 
-    # Full forward: depth within ±4 cm (the loops' margins cost the last centimetre, docs/assist.md §2).
+    # Full forward: depth within ±4 cm (the loops' margins cost the last centimetre, §2 of
+    # docs/assist.md).
     fwd = _depths(fly(gcs, n, (1000, 0, 500, 0), 5.0))
     err_fwd = np.abs(fwd - target).max()
     # Full forward + full yaw (the horizontals saturated): within 5 cm, the verticals keep
