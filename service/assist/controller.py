@@ -36,9 +36,16 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from allocator import Vehicle
-from service.assist.design import REFERENCE_DYNAMICS, axis_inertias, gain_scales
+from service.assist.design import (
+    ATTITUDE_TIMING,
+    DEPTH_TIMING,
+    REFERENCE_DYNAMICS,
+    axis_inertias,
+    gain_scales,
+    sensing_ratio,
+)
 from service.assist.errors import AssistError
-from service.assist.gains import AssistGains
+from service.assist.gains import AssistGains, AxisGains
 from service.assist.guard import AxisReading, GuardAxis, OscillationGuard
 from service.assist.hold import HoldAxis, HoldPhase, wrap_pi
 from service.assist.modes import AssistMode, ModeChange
@@ -60,6 +67,7 @@ _AXIS_ABSENT = 32767  # MANUAL_CONTROL: INT16_MAX = axis not present
 # A large hold error (after a tug, a saturation) is closed at no more than this, whatever the
 # pilot's climb rate: the loop's P term is bounded to kd times it (service.assist.pid).
 _HOLD_CLOSING_RATE_M_S = 0.5
+_RATIO_STEP = 0.05  # the sensing schedule is applied again when a factor moves by more
 
 
 @dataclass(frozen=True)
@@ -125,6 +133,7 @@ class AssistController:
         self.gains = gains or AssistGains()
         self.owners = tuple(owners)
         self.scales = (float(scales[0]), float(scales[1]), float(scales[2]), float(scales[3]))
+        self._ratios = (1.0, 1.0)  # sensing schedule: attitude loops, depth loop
         reference = axis_inertias(REFERENCE_DYNAMICS)
         # depth (kg), roll, pitch, yaw (kg·m²): what a deceleration fed forward is multiplied by
         self._inertias = tuple(j * f for j, f in zip(reference, self.scales, strict=True))
@@ -185,14 +194,47 @@ class AssistController:
     def set_gains(self, gains: AssistGains) -> None:
         """New gains from now on; integral terms kept (bounded by the new limits)."""
         self.gains = gains
-        f = self.scales
-        for pid, axis in ((self._depth.pid, gains.depth().scaled(f[0])),
-                          (self._yaw.pid, gains.yaw().scaled(f[3])),
-                          (self._roll, gains.roll().scaled(f[1])),
-                          (self._pitch, gains.pitch().scaled(f[2]))):
+        self._apply_gains()
+        self._depth.set_floor(gains.surface_depth_m)
+
+    @property
+    def sensing_ratios(self) -> tuple[float, float]:
+        """The crossover factors in force for the attitude loops and the depth loop (1: the
+        sensing designed for; less: a slower measurement, gains scheduled down)."""
+        return self._ratios
+
+    @property
+    def gains_in_force(self) -> tuple[AxisGains, AxisGains, AxisGains, AxisGains]:
+        """The depth, roll, pitch and yaw loops' gains as they run now (vehicle-scaled and
+        scheduled)."""
+        return (self._depth.pid.gains, self._roll.gains, self._pitch.gains, self._yaw.pid.gains)
+
+    def _apply_gains(self) -> None:
+        """The loops' gains: the reference vehicle's, scaled to this vehicle's inertia, then
+        scheduled on the measurement's rate (``sensing_ratios``)."""
+        g, f, (r_att, r_dep) = self.gains, self.scales, self._ratios
+        for pid, axis in ((self._depth.pid, g.depth().scaled(f[0]).scheduled(r_dep)),
+                          (self._yaw.pid, g.yaw().scaled(f[3]).scheduled(r_att)),
+                          (self._roll, g.roll().scaled(f[1]).scheduled(r_att)),
+                          (self._pitch, g.pitch().scaled(f[2]).scheduled(r_att))):
             pid.gains = axis
             pid.reset(pid.integrator)
-        self._depth.set_floor(gains.surface_depth_m)
+
+    def _schedule(self, snapshot: EstimateSnapshot) -> None:
+        """Follow the rate the autopilot actually streams at: the gains are scheduled again
+        when a loop's factor moved by more than :data:`_RATIO_STEP`."""
+        ratios = (sensing_ratio(ATTITUDE_TIMING, snapshot.attitude_interval_s),
+                  sensing_ratio(DEPTH_TIMING, snapshot.depth_interval_s))
+        if any(abs(new - old) > _RATIO_STEP for new, old in zip(ratios, self._ratios,
+                                                                strict=True)):
+            for what, interval, new, old in (
+                    ("ATTITUDE", snapshot.attitude_interval_s, ratios[0], self._ratios[0]),
+                    ("depth", snapshot.depth_interval_s, ratios[1], self._ratios[1])):
+                if abs(new - old) > _RATIO_STEP and interval is not None:
+                    self._events.append(f"ASSIST: {what} every {interval * 1000.0:.0f} ms, "
+                                        f"loops at {new * 100.0:.0f}%")
+            self._ratios = ratios
+            self._apply_gains()
 
     def set_depth_target(self, depth_m: float, snapshot: EstimateSnapshot) -> bool:
         """Go to ``depth_m`` (m, down) at the pilot's climb or descent rate and hold it, in
@@ -225,6 +267,7 @@ class AssistController:
         dt = 0.0 if self._last_s is None else min(max(now_s - self._last_s, 0.0), _DT_MAX_S)
         self._last_s = now_s
         pilot = tuple(float(v) for v in pilot_tau)
+        self._schedule(snapshot)
         self._supervise(snapshot)
         blocked = blocked_directions(feedback, self.owners)
         if not engaged and self._mode is not AssistMode.MANUAL:

@@ -43,6 +43,7 @@ transfer, phase unwrapped, up to the control loop's Nyquist frequency.
 from __future__ import annotations
 
 import cmath
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -71,6 +72,7 @@ __all__ = [
     "loop_margins",
     "loop_transfer",
     "reference_design",
+    "sensing_ratio",
 ]
 
 P_ZERO_RATIO = 3.0  # kp = kd·ω_c / P_ZERO_RATIO
@@ -279,3 +281,21 @@ def gain_scales(dynamics: VehicleDynamics | None) -> tuple[float, float, float, 
         return (1.0, 1.0, 1.0, 1.0)
     own, ref = axis_inertias(dynamics), axis_inertias(REFERENCE_DYNAMICS)
     return (own[0] / ref[0], own[1] / ref[1], own[2] / ref[2], own[3] / ref[3])
+
+
+def sensing_ratio(nominal: LoopTiming, sample_period_s: float | None) -> float:
+    """How much slower than designed the loop must be when its measurement comes every
+    ``sample_period_s`` instead of the nominal period: the nominal dead time (with the rate
+    filter) over the one at that period, at most 1 (None: not known yet, 1).
+
+    With the design rule's fixed ratios the margins of an inertia with a dead time depend on
+    ω_c·τ alone, so the crossover is scaled by this ratio r: kd by r, kp by r², ki by r³
+    (:meth:`~service.assist.gains.AxisGains.scheduled`). The thrusters' lag is left out of τ on
+    purpose: a vehicle without it (ArduSub SITL's) would otherwise keep too much gain at a slow
+    rate. ATTITUDE at 10 Hz instead of 50 gives r = 0.43, depth at 5 Hz instead of 25 gives 0.50;
+    the margins stay at least those of the nominal design (``docs/assist.md`` §2).
+    """
+    if sample_period_s is None or not sample_period_s > nominal.sample_period_s:
+        return 1.0
+    slow = dataclasses.replace(nominal, sample_period_s=sample_period_s)
+    return (nominal.dead_time_s + nominal.rate_filter_s) / (slow.dead_time_s + slow.rate_filter_s)

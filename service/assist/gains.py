@@ -45,6 +45,12 @@ class AxisGains:
         return AxisGains(self.kp * factor, self.ki * factor, self.kd * factor, self.i_max,
                          self.out_max)
 
+    def scheduled(self, ratio: float) -> AxisGains:
+        """The same loop with its crossover times ``ratio`` (<= 1, a slower measurement, see
+        :func:`service.assist.design.sensing_ratio`): kd × r, kp × r², ki × r³."""
+        return AxisGains(self.kp * ratio**2, self.ki * ratio**3, self.kd * ratio, self.i_max,
+                         self.out_max)
+
 
 @dataclass(frozen=True)
 class AssistGains:

@@ -39,6 +39,7 @@ __all__ = ["TELEMETRY_INTERVALS_US", "Attitude", "DepthSource", "EstimateSnapsho
 #: ArduSub's defaults (SRn_EXTRA1 10 Hz, SRn_POSITION 3 Hz, SRn_RAW_SENS 2 Hz) are too slow.
 TELEMETRY_INTERVALS_US: tuple[tuple[int, int], ...] = ((30, 20_000), (33, 40_000), (137, 200_000))
 
+_INTERVAL_GAIN = 0.1  # running mean of the sample intervals, about ten samples
 _REREFERENCE_SAMPLES = 3  # samples in a row at a new level: relative_alt's reference moved
 _ANGLE_SLACK_RAD = 1e-3  # float32 on the wire: a yaw of pi may read a hair above it
 
@@ -110,6 +111,10 @@ class EstimateSnapshot:
     depth_rate_m_s: float | None  # positive descending
     depth_age_s: float
     depth_source: DepthSource | None
+    # The mean interval between the samples the loops get (s; None before two arrived): the
+    # loops' gains are scheduled on it (service.assist.design.sensing_ratio).
+    attitude_interval_s: float | None = None
+    depth_interval_s: float | None = None
 
 
 def _predicted(att: Attitude, now_s: float) -> Attitude:
@@ -123,6 +128,14 @@ def _predicted(att: Attitude, now_s: float) -> Attitude:
     yaw = math.remainder(att.yaw_rad + yaw_rate * dt, 2.0 * math.pi)
     return Attitude(now_s, att.roll_rad + roll_rate * dt, att.pitch_rad + pitch_rate * dt,
                     math.pi if yaw == -math.pi else yaw, att.p_rad_s, att.q_rad_s, att.r_rad_s)
+
+
+def _mean_interval(mean_s: float | None, interval_s: float) -> float | None:
+    """Running mean of the sample interval (s), over about the last ten samples; a gap longer
+    than a second (a source that paused) is not an interval of the stream."""
+    if not 0.0 <= interval_s <= 1.0:
+        return mean_s
+    return interval_s if mean_s is None else mean_s + _INTERVAL_GAIN * (interval_s - mean_s)
 
 
 class _Tracker:
@@ -170,6 +183,8 @@ class VehicleEstimate:
         self._reference_shift_m = 0.0  # added to relative_alt's depth since a new reference
         self._candidate: tuple[float, int] | None = None  # a step's level and its samples
         self.rereferenced = 0  # new references of relative_alt taken (home or origin moved)
+        self._attitude_interval_s: float | None = None
+        self._depth_interval_s: float | None = None
         self.accepted: dict[str, int] = {"ATTITUDE": 0, "SCALED_PRESSURE2": 0,
                                          "GLOBAL_POSITION_INT": 0}
         self.rejected: dict[str, int] = dict.fromkeys(self.accepted, 0)
@@ -189,6 +204,9 @@ class VehicleEstimate:
         if not ok:
             self.rejected["ATTITUDE"] += 1
             return False
+        if self._attitude is not None:
+            self._attitude_interval_s = _mean_interval(
+                self._attitude_interval_s, time_s - self._attitude.time_s)
         self._attitude = Attitude(*values)
         self.accepted["ATTITUDE"] += 1
         return True
@@ -270,6 +288,9 @@ class VehicleEstimate:
                 return True  # the leading source feeds the tracker
             depth_m += self._offset_m or 0.0
         restart = self._source is None or not self._fresh_tracker(time_s)
+        if not restart:
+            self._depth_interval_s = _mean_interval(self._depth_interval_s,
+                                                    time_s - self._tracker.time_s)
         self._tracker.update(time_s, depth_m, restart)
         self._source = source
         return True
@@ -299,4 +320,6 @@ class VehicleEstimate:
             depth_rate_m_s=self._tracker.rate_m_s if depth_ok else None,
             depth_age_s=depth_age,
             depth_source=self._source if depth_ok else None,
+            attitude_interval_s=self._attitude_interval_s,
+            depth_interval_s=self._depth_interval_s,
         )

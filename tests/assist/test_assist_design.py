@@ -113,3 +113,47 @@ def test_a_heavier_vehicle_gets_gains_in_proportion_to_its_inertia() -> None:
     ref = loop_margins(_PLANTS["roll"], ATTITUDE_TIMING, *_defaults("roll"))
     assert same.phase_margin_deg == pytest.approx(ref.phase_margin_deg, abs=0.1)
     assert same.gain_margin_db == pytest.approx(ref.gain_margin_db, abs=0.1)
+
+
+def test_slower_sensing_schedules_the_crossover_down_and_keeps_the_margins() -> None:
+    from service.assist.design import sensing_ratio
+
+    assert sensing_ratio(ATTITUDE_TIMING, None) == 1.0
+    assert sensing_ratio(ATTITUDE_TIMING, 0.01) == 1.0  # faster than designed: never raised
+    assert sensing_ratio(ATTITUDE_TIMING, 0.1) == pytest.approx(0.03 / 0.07)
+    assert sensing_ratio(DEPTH_TIMING, 0.2) == pytest.approx(0.08 / 0.16)
+    for axis, timing in (("roll", ATTITUDE_TIMING), ("yaw", ATTITUDE_TIMING),
+                         ("depth", DEPTH_TIMING)):
+        for period in (0.1, 0.2, 0.33):
+            slow = dataclasses.replace(timing, sample_period_s=period)
+            g = getattr(AssistGains(), axis)()
+            unscheduled = loop_margins(_PLANTS[axis], slow, g.kp, g.ki, g.kd)
+            s = g.scheduled(sensing_ratio(timing, period))
+            m = loop_margins(_PLANTS[axis], slow, s.kp, s.ki, s.kd)
+            assert m.meets(GAIN_MARGIN_DB - 2.0, PHASE_MARGIN_DEG, GAIN_REDUCTION_DB), (axis, m)
+            assert m.phase_margin_deg > unscheduled.phase_margin_deg
+            # and the faster vehicle without thruster lag (SITL's) stays stable too
+            fast = dataclasses.replace(_PLANTS[axis].scaled(3.5), lag_s=0.0)
+            f = loop_margins(fast, slow, s.kp, s.ki, s.kd)
+            assert f.gain_margin_db > 3.0 and f.phase_margin_deg > 25.0, (axis, period, f)
+
+
+def test_the_controller_follows_the_rate_the_autopilot_streams_at() -> None:
+    from service.assist import AssistMode, PilotSticks, VehicleEstimate
+
+    ctl = AssistController.for_vehicle(load_vehicle(ROOT / "config" / "bluerov2.yaml"))
+    est = VehicleEstimate()
+    t = 0.0
+    for k in range(60):  # ATTITUDE at 10 Hz, not the 50 Hz asked for
+        t = 0.1 * k
+        est.feed_attitude(t, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        est.feed_relative_alt(t, -2000.0)
+    ctl.request_mode(AssistMode.STABILIZE, est.snapshot(t))
+    out = ctl.update(t, PilotSticks(), (0.0,) * 6, est.snapshot(t))
+    r_att, r_dep = ctl.sensing_ratios
+    assert r_att == pytest.approx(0.03 / 0.07, rel=0.02)
+    assert r_dep == pytest.approx(0.08 / 0.11, rel=0.02)  # depth at 10 Hz too
+    assert any("ATTITUDE every 100 ms, loops at 43%" in e for e in out.events), out.events
+    nominal = AssistGains().roll()
+    assert ctl.gains_in_force[1].kd == pytest.approx(nominal.kd * r_att)
+    assert ctl.gains_in_force[1].kp == pytest.approx(nominal.kp * r_att**2)
