@@ -52,12 +52,14 @@ def depth_figures(loop_kw: dict[str, float]) -> dict[str, Any]:
     loop.run(5.0)
     loop.sim.set_external_force_ned(0.0, 0.0, 20.0)
     t1 = loop.sim.time_s
-    span = loop.run(6.0)
+    span = loop.run(10.0)
     err = np.abs(tr.array("depth_m")[span] - target)
     t = tr.array("time_s")[span] - t1
     outside = np.nonzero(err > 0.02)[0]
-    out["tug_20n"] = {"peak_m": float(err.max()),
-                      "back_within_2cm_s": float(t[outside[-1] + 1]) if outside.size else 0.0}
+    back: float | None = 0.0  # None: not back within 2 cm in the 10 s flown
+    if outside.size:
+        back = float(t[outside[-1] + 1]) if outside[-1] + 1 < t.size else None
+    out["tug_20n"] = {"peak_m": float(err.max()), "back_within_2cm_s": back}
     loop.sim.set_external_force_ned(0.0, 0.0, 0.0)
     loop.run(5.0)
     span = loop.run(10.0, x=1000, r=1000)
