@@ -338,7 +338,9 @@ class OscillationGuard:
 
     def __init__(self, config: GuardConfig | None = None) -> None:
         self.config = config or GuardConfig()
-        self._watches = {axis: _AxisWatch() for axis in GuardAxis}
+        # One watch per axis, with its swing bound beside it: looked up per cycle, so a list
+        # (an enum member's hash is a Python call; a dict of them cost ~10 µs a cycle).
+        self._watches = [(axis, _AxisWatch(), self.config.swing_bound(axis)) for axis in GuardAxis]
         self._last_s: float | None = None
         self._tripped: GuardAxis | None = None
         self._trips = dict.fromkeys(GuardAxis, 0)
@@ -362,6 +364,8 @@ class OscillationGuard:
     def configure(self, config: GuardConfig) -> None:
         """New thresholds from now on; disabling forgets what was seen."""
         self.config = config
+        self._watches = [(axis, watch, config.swing_bound(axis))
+                         for axis, watch, _ in self._watches]
         if not config.enabled:
             self._forget()
 
@@ -380,12 +384,12 @@ class OscillationGuard:
         if self._last_s is None or not 0.0 <= now_s - self._last_s <= _GAP_S:
             self._forget()
         self._last_s = now_s
-        for axis, watch in self._watches.items():
+        for axis, watch, swing_bound in self._watches:
             reading = readings.get(axis)
             if reading is None:
                 watch.clear()
                 continue
-            criterion = watch.observe(now_s, reading, cfg, cfg.swing_bound(axis))
+            criterion = watch.observe(now_s, reading, cfg, swing_bound)
             if criterion is not None:
                 self._tripped = axis
                 self._trips[axis] += 1
@@ -395,6 +399,6 @@ class OscillationGuard:
         return None
 
     def _forget(self) -> None:
-        for watch in self._watches.values():
+        for _, watch, _ in self._watches:
             watch.clear()
         self._last_s = None
