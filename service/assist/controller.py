@@ -35,7 +35,7 @@ from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from allocator import Vehicle
+from allocator import Vehicle, VehicleDynamics
 from service.assist.design import (
     ATTITUDE_TIMING,
     DEPTH_TIMING,
@@ -122,27 +122,25 @@ class AssistController:
 
     def __init__(self, gains: AssistGains | None = None, *,
                  owners: Sequence[int | None] = (0, 0, 0, 0, 0, 0),
-                 scales: Sequence[float] = (1.0, 1.0, 1.0, 1.0)) -> None:
-        """``owners``: per DOF the subsystem driving it, None if none; ``scales``: per axis
-        (depth, roll, pitch, yaw) the factor on the reference vehicle's gains (see
+                 dynamics: VehicleDynamics | None = None) -> None:
+        """``owners``: per DOF the subsystem driving it, None if none; ``dynamics``: the
+        vehicle's inertia (None: the reference BlueROV2's), to which the gains are scaled (see
         :meth:`for_vehicle`)."""
         if len(owners) != 6:
             raise AssistError(f"owners: one entry per DOF, got {len(owners)}")
-        if len(scales) != 4 or not all(math.isfinite(f) and f > 0.0 for f in scales):
-            raise AssistError(f"scales: four factors > 0, got {tuple(scales)!r}")
         self.gains = gains or AssistGains()
         self.owners = tuple(owners)
-        self.scales = (float(scales[0]), float(scales[1]), float(scales[2]), float(scales[3]))
-        self._ratios = (1.0, 1.0)  # sensing schedule: attitude loops, depth loop
-        reference = axis_inertias(REFERENCE_DYNAMICS)
+        self.scales = gain_scales(dynamics)  # per axis, on the reference vehicle's gains
         # depth (kg), roll, pitch, yaw (kg·m²): what a deceleration fed forward is multiplied by
-        self._inertias = tuple(j * f for j, f in zip(reference, self.scales, strict=True))
+        self._inertias = axis_inertias(dynamics or REFERENCE_DYNAMICS)
+        self._ratios = (1.0, 1.0)  # sensing schedule: attitude loops, depth loop
         g = self.gains
-        self._depth = HoldAxis(PidAxis(g.depth().scaled(self.scales[0])), angular=False,
-                               floor=g.surface_depth_m, floor_rate=_HOLD_CLOSING_RATE_M_S)
-        self._yaw = HoldAxis(PidAxis(g.yaw().scaled(self.scales[3])), angular=True)
-        self._roll = PidAxis(g.roll().scaled(self.scales[1]))
-        self._pitch = PidAxis(g.pitch().scaled(self.scales[2]))
+        self._depth = HoldAxis(PidAxis(g.depth()), angular=False, floor=g.surface_depth_m,
+                               floor_rate=_HOLD_CLOSING_RATE_M_S)
+        self._yaw = HoldAxis(PidAxis(g.yaw()), angular=True)
+        self._roll = PidAxis(g.roll())
+        self._pitch = PidAxis(g.pitch())
+        self._apply_gains()
         self._mode = AssistMode.MANUAL
         self._pending = False  # a newly accepted mode is engaged on the next update
         self._previous_mode = AssistMode.MANUAL
@@ -158,8 +156,7 @@ class AssistController:
         """A controller for ``vehicle``'s subsystems (DOFs no thruster drives are not used),
         its gains scaled to the vehicle file's ``dynamics`` (the same closed loop on a heavier
         or lighter vehicle, :func:`service.assist.design.gain_scales`)."""
-        return cls(gains, owners=subsystem_of_dof(vehicle),
-                   scales=gain_scales(vehicle.dynamics))
+        return cls(gains, owners=subsystem_of_dof(vehicle), dynamics=vehicle.dynamics)
 
     # -- mode ------------------------------------------------------------------------------
     @property

@@ -43,7 +43,6 @@ transfer, phase unwrapped, up to the control loop's Nyquist frequency.
 from __future__ import annotations
 
 import cmath
-import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -297,5 +296,5 @@ def sensing_ratio(nominal: LoopTiming, sample_period_s: float | None) -> float:
     """
     if sample_period_s is None or not sample_period_s > nominal.sample_period_s:
         return 1.0
-    slow = dataclasses.replace(nominal, sample_period_s=sample_period_s)
-    return (nominal.dead_time_s + nominal.rate_filter_s) / (slow.dead_time_s + slow.rate_filter_s)
+    tau_s = nominal.dead_time_s + nominal.rate_filter_s  # a sample is held half a period
+    return tau_s / (tau_s + 0.5 * (sample_period_s - nominal.sample_period_s))

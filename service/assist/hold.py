@@ -52,8 +52,8 @@ class HoldAxis:
         left for the floor at ``floor_rate`` (per s)."""
         self.pid = pid
         self.angular = angular
-        self.floor = floor
-        self.floor_rate = floor_rate
+        self._floor = floor
+        self._floor_rate = floor_rate
         self.phase = HoldPhase.HOLD
         self.target: float | None = None  # the reference the loop holds now
         self.goal: float | None = None  # where a commanded target moves the reference to
@@ -122,17 +122,17 @@ class HoldAxis:
 
     def set_floor(self, floor: float | None) -> None:
         """A new floor for targets from the next capture or commanded target on."""
-        self.floor = floor
+        self._floor = floor
 
     def _floored(self, value: float) -> float:
-        return value if self.floor is None or self.angular else max(value, self.floor)
+        return value if self._floor is None or self.angular else max(value, self._floor)
 
     def _capture(self, value: float) -> None:
         """Hold the value reached; below the floor, the reference leaves for the floor."""
         self.target = value
         self.goal = self._floored(value)
         if self.goal != value:
-            self._goal_rate = self.floor_rate
+            self._goal_rate = self._floor_rate
 
     def _brake(self, dt_s: float, rate: float, blocked: int, brake_accel: float,
                inertia: float) -> PidTerms:
