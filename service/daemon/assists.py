@@ -278,7 +278,8 @@ class DaemonAssists:
 
     def status(self) -> dict[str, Any]:
         """The status file's ``assist`` field."""
-        snap = self.estimate.snapshot(time.monotonic())
+        now_s = time.monotonic()
+        snap = self.estimate.snapshot(now_s)
         return {
             "mode": self.mode.label,
             "custom_mode": int(self.mode),
@@ -288,13 +289,13 @@ class DaemonAssists:
             "stream_requests": self.stream_requests_sent,
             "accepted": dict(self.estimate.accepted),
             "position_targets": self.targets.as_dict(),
-            "guard": self.guard_status(),
+            "guard": self.guard_status(now_s),
         }
 
-    def guard_status(self) -> dict[str, Any]:
+    def guard_status(self, now_s: float) -> dict[str, Any]:
         """The oscillation guard: on or off, trips per axis, the trip in force (the axis, or
-        None) and the last trip's axis, criterion and time (``last_age_s`` ago by the daemon's
-        clock, ``last_time_unix`` by the wall clock)."""
+        None) and the last trip's axis, criterion and time (``last_age_s`` before ``now_s`` by
+        the daemon's clock, ``last_time_unix`` by the wall clock)."""
         guard = self.controller.guard
         status: dict[str, Any] = {
             "enabled": guard.config.enabled,
@@ -305,7 +306,7 @@ class DaemonAssists:
         }
         if guard.last_trip is not None:
             axis, criterion, at_s = guard.last_trip
-            age_s = max(time.monotonic() - at_s, 0.0)
+            age_s = max(now_s - at_s, 0.0)
             status.update(last_axis=axis.value, last_criterion=criterion.value,
                           last_age_s=age_s, last_time_unix=time.time() - age_s)
         return status
