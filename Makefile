@@ -9,7 +9,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test lint typecheck bench bench-e2e broker clean lock param-metadata config-reference mqtt-schemas
+.PHONY: run test lint typecheck bench bench-e2e broker browser clean lock param-metadata config-reference mqtt-schemas
 
 LOCKS := requirements.lock requirements-dev.lock
 LOCK_VENV := .lock-venv
@@ -44,10 +44,17 @@ broker:
 	  SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
 	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq mosquitto; }
 
+# The web page's tests drive Debian's chromium headless (never a downloaded browser).
+browser:
+	@command -v chromium >/dev/null 2>&1 || { \
+	  echo "installing chromium (apt-get)"; \
+	  SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
+	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq chromium; }
+
 run: $(STAMP)
 	$(BIN)/rovalloc demo --vehicle config/bluerov2.yaml
 
-test: $(STAMP) broker
+test: $(STAMP) broker browser
 	$(BIN)/ruff check allocator mavlink_bridge service simulator demo tests bench
 	$(BIN)/mypy
 	$(BIN)/python -m pytest -q
