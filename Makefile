@@ -9,7 +9,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test lint typecheck bench bench-e2e broker browser clean lock param-metadata config-reference mqtt-schemas
+.PHONY: run test lint typecheck bench bench-e2e broker browser clean lock param-metadata param-reference config-reference mqtt-schemas
 
 LOCKS := requirements.lock requirements-dev.lock
 LOCK_VENV := .lock-venv
@@ -65,10 +65,14 @@ lint: $(STAMP)
 typecheck: $(STAMP)
 	$(BIN)/mypy
 
-# The ground-station parameter metadata of the shipped daemon config (committed; a test
-# regenerates it and fails when it differs).
+# The ground-station parameter metadata of the shipped daemon config and the parameter
+# reference docs/parameters.md, both from the parameter declarations (committed; tests
+# regenerate them and fail when they differ).
 param-metadata: $(STAMP)
 	$(BIN)/rovalloc param-metadata --config config/daemon.yaml --out config/rovalloc-params.json
+	$(BIN)/python -m service.params.reference docs/parameters.md
+
+param-reference: param-metadata
 
 # docs/config-reference.md, docs/vehicle-reference.md and docs/sim-config-reference.md are
 # generated from the configuration files' declarations (tests compare)

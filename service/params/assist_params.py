@@ -12,6 +12,50 @@ MODE_PARAM = "AS_MODE"
 GAIN_IDS = frozenset(PARAM_IDS.values())
 GUARD_IDS = frozenset(p.param_id for p in GUARD_PARAMS.values())
 
+# What each gain of `AssistGains` does, as a ground station shows it, with its unit last (the
+# unit the field's name carries: service/assist/gains.py). A gain missing here falls back to its
+# field name; tests/service/test_param_reference.py asks for every one.
+_MEANINGS: dict[str, str] = {
+    "depth_kp_n_m": "Depth hold: proportional gain, N/m",
+    "depth_i_max_n": "Depth hold: bound of the integral term, N",
+    "depth_out_max_n": "Depth hold: bound of the loop's output, N",
+    "roll_kp_nm_rad": "Roll level: proportional gain, N·m/rad",
+    "roll_i_max_nm": "Roll level: bound of the integral term, N·m",
+    "roll_out_max_nm": "Roll level: bound of the loop's output, N·m",
+    "pitch_kp_nm_rad": "Pitch level: proportional gain, N·m/rad",
+    "pitch_i_max_nm": "Pitch level: bound of the integral term, N·m",
+    "pitch_out_max_nm": "Pitch level: bound of the loop's output, N·m",
+    "yaw_kp_nm_rad": "Heading hold: proportional gain, N·m/rad",
+    "yaw_i_max_nm": "Heading hold: bound of the integral term, N·m",
+    "yaw_out_max_nm": "Heading hold: bound of the loop's output, N·m",
+    "depth_ki_n_ms": "Depth hold: integral gain, N/(m·s)",
+    "depth_kd_ns_m": "Depth hold: derivative gain, N·s/m",
+    "roll_ki_nm_rads": "Roll level: integral gain, N·m/(rad·s)",
+    "roll_kd_nms_rad": "Roll level: derivative gain, N·m·s/rad",
+    "pitch_ki_nm_rads": "Pitch level: integral gain, N·m/(rad·s)",
+    "pitch_kd_nms_rad": "Pitch level: derivative gain, N·m·s/rad",
+    "yaw_ki_nm_rads": "Heading hold: integral gain, N·m/(rad·s)",
+    "yaw_kd_nms_rad": "Heading hold: derivative gain, N·m·s/rad",
+    "yaw_rate_ff_nms_rad": "Heading: feed-forward of the commanded yaw rate, N·m·s/rad",
+    "climb_rate_max_m_s": "Depth hold: climb rate at full up stick (ArduSub's PILOT_SPEED_UP), "
+                          "m/s",
+    "descent_rate_max_m_s": "Depth hold: descent rate at full down stick, m/s",
+    "yaw_rate_max_rad_s": "Heading hold: yaw rate at full yaw stick, rad/s",
+    "depth_brake_m_s2": "Depth hold: deceleration of the reference once the throttle returns "
+                        "(0: the derivative term alone), m/s²",
+    "yaw_brake_rad_s2": "Heading hold: deceleration of the reference once the yaw stick "
+                        "returns (0: the derivative term alone), rad/s²",
+    "surface_depth_m": "Depth hold: no target shallower than this (ArduSub's SURFACE_DEPTH), m",
+    "throttle_band": "Depth hold: throttle within this part of its half travel holds depth, "
+                     "fraction",
+    "yaw_band": "Heading hold: yaw (and roll, pitch) stick within this holds, fraction",
+    "depth_settle_m_s": "Depth hold: captured once the vertical speed is below this, m/s",
+    "yaw_settle_rad_s": "Heading hold: captured once the yaw rate is below this, rad/s",
+    "settle_timeout_s": "Hold captured at the latest this long after the stick returns, s",
+    "tilt_ff": "Cancel the world-vertical part of the pilot's surge and sway force when "
+               "tilted (1 all of it, 0 none), fraction",
+}
+
 
 def assist_param_specs() -> list[ParamSpec]:
     """``AS_MODE``, every gain of :class:`AssistGains` (range 0 .. 10 × the default) and every
@@ -21,7 +65,7 @@ def assist_param_specs() -> list[ParamSpec]:
                        "2 depth hold", choices={int(m): m.label.lower() for m in AssistMode})]
     for param_id, value in AssistGains().params().items():
         specs.append(ParamSpec(param_id, value, 0.0, max(10.0 * value, 1.0),
-                               f"Pilot assist: {_field_of(param_id)} (see docs/assist.md)"))
+                               gain_meaning(param_id)))
     defaults = GuardConfig().params()
     for guard in GUARD_PARAMS.values():
         specs.append(ParamSpec(guard.param_id, defaults[guard.param_id], guard.min_value,
@@ -30,8 +74,11 @@ def assist_param_specs() -> list[ParamSpec]:
     return specs
 
 
-def _field_of(param_id: str) -> str:
-    return next(name for name, p in PARAM_IDS.items() if p == param_id)
+def gain_meaning(param_id: str) -> str:
+    """The description of gain ``param_id``: what it does, its unit last; a gain nobody
+    described yet is named by its field (see docs/assist.md)."""
+    field = next(name for name, p in PARAM_IDS.items() if p == param_id)
+    return _MEANINGS.get(field, f"Pilot assist: {field} (see docs/assist.md)")
 
 
 def is_assist_param(name: str) -> bool:

@@ -17,7 +17,7 @@ SLEW_RATE_MAX_PER_S = 50.0
 def slew_param_specs() -> list[ParamSpec]:
     """One per DOF, default 0 (off)."""
     return [ParamSpec(name, 0.0, 0.0, SLEW_RATE_MAX_PER_S,
-                      f"Slew limit of the {dof} demand, fractions of full stick per second (0 off)")
+                      f"Slew limit of the {dof} demand (0 off), full sticks/s")
             for name, dof in zip(SLEW_NAMES, "XYZKMN", strict=True)]
 
 

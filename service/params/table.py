@@ -1,37 +1,9 @@
 """The daemon's tunable parameters (MAVLink component 191, MQTT) and how each one applies live.
 
-All values are REAL32; enums are encoded as whole numbers:
-
-================  =========================================  =================================
-id                meaning                                    values / unit
-================  =========================================  =================================
-ALLOC_FEAS        stage-1 feasibility                        0 = none, 1 = garus, 2 = exact
-ALLOC_DIST        stage-2 distribution                       0 = pinv, 1 = min_norm
-ALLOC_COUPLE      cross-coupling compensation                0 = off, 1 = on
-ALLOC_DIR         how subsystems share saturation            0 = per_subsystem, 1 = whole_wrench
-SCALE_X..SCALE_N  per-DOF fraction of the full-stick wrench  0..1 (X Y Z K M N)
-PILOT_DZ          stick deadzone                             0..0.5 of full stick
-PILOT_EXPO        stick expo                                 0 (linear)..1 (cubic)
-FS_TIMEOUT        pilot-input failsafe timeout               0.1..3 s (ArduSub's FS_PILOT_TIMEOUT)
-FS_ACTION         what the failsafe does                     0 = neutral, 1 = hold depth
-FS_HOLD_S         hold depth: neutral after this long        1..600 s
-SLEW_X..SLEW_N    per-DOF slew limit of the demand           0 (off)..50 full stick per second
-SUPPLY_V          thruster curve voltage without telemetry   the thrust table's range, V
-                                                             (10..20 V for the T200 table)
-OUT_RATE_HZ       output refresh rate (the floor)            1..200 Hz
-OUT_MAX_HZ        most frames/s that new input may add up to 1..400 Hz (default 75)
-JS_GAIN_DEFAULT   pilot gain at start (ArduSub's)            0.1..1 (default 0.5)
-JS_GAIN_MIN       lowest pilot gain a button step reaches    0.1..0.8 (default 0.25)
-JS_GAIN_MAX       highest pilot gain                         0.2..1 (default 1)
-JS_GAIN_STEPS     gain steps from min to max                 1..10 (default 4)
-BATT_FOLLOW       thruster curve at the battery's voltage    0 = SUPPLY_V, 1 = follow (default)
-BATT_THRESH       voltage move that rebuilds the allocator   0.1..2 V (default 0.2)
-BATT_STALE        no battery voltage this long: SUPPLY_V     1..60 s (default 5)
-THRn_FMAX         thruster n upper thrust bound              1..100 N (n = 1..thrusters)
-THRn_FMIN         thruster n lower (reverse) thrust bound    -100..-1 N
-THRn_ENABLE       thruster n in the allocation               0 = removed (fault), 1 = used
-MOTn_DIR          thruster n direction (ArduSub MOT_n_DIR)   1 = normal, -1 = reversed
-================  =========================================  =================================
+All values are REAL32; enums are encoded as whole numbers. Each parameter's meaning, unit,
+range and default is declared once, below (and in the modules it imports); `docs/parameters.md`
+and the ground-station metadata `config/rovalloc-params.json` are generated from these
+declarations (`make param-metadata`, `service.params.reference`, `service.params.metadata`).
 
 Parameters seeded from the configuration take their ranges from `service.params.ranges`:
 `PARAM_RANGES` bounds both the parameter and the daemon-config key that seeds it, and the
@@ -168,7 +140,8 @@ def build_specs(config: ServiceConfig, vehicle: Vehicle) -> list[ParamSpec]:
         ),
     ]
     for name, dof in zip(SCALE_NAMES, "XYZKMN", strict=True):
-        specs.append(ParamSpec(name, 1.0, 0.0, 1.0, f"Fraction of the full-stick {dof} demand"))
+        specs.append(ParamSpec(name, 1.0, 0.0, 1.0,
+                               f"Part of the full-stick {dof} demand, fraction"))
     specs += slew_param_specs()
     # the table's range is what the allocator can interpolate; the vehicle file's voltage was
     # checked against it when the vehicle was loaded
@@ -258,11 +231,11 @@ def build_specs(config: ServiceConfig, vehicle: Vehicle) -> list[ParamSpec]:
 def _gain_specs(config: ServiceConfig) -> list[ParamSpec]:
     gain = config.pilot.gain
     specs = [seeded(GAIN_DEFAULT, config, "pilot.gain.default", gain.default,
-                     "Pilot gain at start, fraction of full stick"),
+                     "Pilot gain at start (times the sticks' demand), fraction"),
              seeded(GAIN_MIN, config, "pilot.gain.min", gain.min,
-                     "Lowest pilot gain a gain button reaches"),
+                     "Lowest pilot gain a gain button reaches, fraction"),
              seeded(GAIN_MAX, config, "pilot.gain.max", gain.max,
-                     "Highest pilot gain a gain button reaches"),
+                     "Highest pilot gain a gain button reaches, fraction"),
              seeded(GAIN_STEPS, config, "pilot.gain.steps", gain.steps,
                      "Pilot gain steps from min to max (1: always the default)", integer=True)]
     return specs
