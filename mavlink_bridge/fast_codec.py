@@ -16,10 +16,15 @@ so a frame is one struct call and one CRC each way.
   ``MAVLink.decode`` returns (fields, header, ``_msgbuf``, ``_payload``, ``_crc``), and falls
   back to ``MAVLink.decode`` for everything else; CRC and length errors raise ``MAVError``
   with pymavlink's own wording.
+
+``ROVALLOC_PYMAVLINK_CODEC=1`` in the environment (read at import) makes both go through
+pymavlink's own ``parse_buffer`` and ``pack`` instead: the same frames, for measuring what this
+module saves (bench/e2e.py ``--variants pymavlink_codec``).
 """
 
 from __future__ import annotations
 
+import os
 import struct
 from collections.abc import Callable, Sequence
 from operator import itemgetter
@@ -36,6 +41,8 @@ _CRC = struct.Struct("<H")
 _MAGIC_V2 = 0xFD
 _V2_OVERHEAD = 12  # MAVLink 2 header (10) + checksum (2), unsigned
 _MCRF4XX = getattr(mavlink2, "mcrf4xx", None)  # pymavlink's C checksum, when fastcrc is there
+PYMAVLINK_CODEC_ENV = "ROVALLOC_PYMAVLINK_CODEC"
+_GENERAL = os.environ.get(PYMAVLINK_CODEC_ENV, "").strip().lower() in ("1", "true", "yes", "on")
 
 
 def _crc16(data: bytes | bytearray) -> int:
@@ -78,6 +85,7 @@ class FrameEncoder:
         self._pack = msg_class.unpacker.pack
         self._msg_id = msg_class.id
         self._crc_extra = bytes([msg_class.crc_extra])
+        self._mav: Any = mavlink2.MAVLink(None) if _GENERAL else None
 
     def message(self, values: Sequence[Any]) -> Any:
         """The pymavlink message with these field values (for the signed path)."""
@@ -86,6 +94,11 @@ class FrameEncoder:
     def frame(self, seq: int, source_system: int, source_component: int,
               values: Sequence[Any]) -> bytes:
         """The frame for field values in field order; struct.error for a value out of range."""
+        if self._mav is not None:
+            mav = self._mav
+            mav.seq, mav.srcSystem, mav.srcComponent = seq, source_system, source_component
+            general: bytes = self.msg_class(*values).pack(mav)
+            return general
         payload: bytes = self._pack(*self._wire(values))
         # MAVLink 2 trims trailing zero bytes, but keeps at least one
         payload = payload.rstrip(b"\0") or payload[:1]
@@ -166,7 +179,7 @@ def new_parser() -> Any:
 def parse_datagram(parser: Any, data: bytes) -> list[Any] | None:
     """The messages (BAD_DATA for bad frames) of one datagram, as ``parser.parse_buffer``
     gives them. Robust parsing should not raise; if it does, the parser state is suspect."""
-    if (len(data) > _V2_OVERHEAD and data[0] == _MAGIC_V2 and not data[2]
+    if (not _GENERAL and len(data) > _V2_OVERHEAD and data[0] == _MAGIC_V2 and not data[2]
             and len(data) == data[1] + _V2_OVERHEAD and not parser.buf_len()):
         frame = bytearray(data)
         try:
