@@ -2,7 +2,8 @@
 
 `ThrustControl` holds the one command in force (an `Allocation`) and every rule that changes
 it. Its hot path, `on_manual_control`, is synchronous and lean (no awaits, no logging):
-source/target/age check → `PilotMapper.wrench` → `SlewLimiter.shape` → `Allocator.allocate` →
+source/target/age check → the sender's order (`service.pilot.ordering`) →
+`PilotMapper.wrench` → `SlewLimiter.shape` → `Allocator.allocate` →
 `OutputSender.send`.
 One pilot drives at a time: the first allowed ground station heard keeps control until its
 input times out; frames of another are counted, and `notices` tells the daemon what to say.
@@ -49,6 +50,7 @@ from service.params.table import (
     effect_of,
 )
 from service.pilot.mapping import PilotMapper
+from service.pilot.ordering import FrameOrder
 from service.pilot.shaping import SlewLimiter
 
 __all__ = ["FailsafeEvent", "ThrustControl", "default_channels"]
@@ -131,6 +133,8 @@ class ThrustControl:
         self.arming = Arming(config.arming.start_armed)
         self.failsafe = True  # no pilot input yet: neutral, not announced
         self.timeout_s = values["FS_TIMEOUT"]
+        # the pilot's commands in the sender's order (service.pilot.ordering)
+        self.order = FrameOrder(self.timeout_s)
         self.fs = FailsafeHold(FailsafeAction.of_code(values[FS_ACTION]), values["FS_HOLD_S"])
         self.stopped = False  # the daemon is stopping: neutral from now on, whatever comes
         self.restoring = False  # putting parameters back after a refused rebuild
@@ -193,6 +197,8 @@ class ThrustControl:
         pilot = (msg.get_srcSystem(), msg.get_srcComponent())
         if pilot != self._pilot and not self._take_control(pilot, rx_s):
             return False
+        if not self.order.admit(pilot, msg.get_seq(), rx_s):
+            return False  # older than, or a copy of, a frame applied: counted there
         self.counters.manual_control += 1
         if self.on_buttons is not None:  # before the sticks: a gain step counts for this frame
             self.on_buttons(msg, self.failsafe)
@@ -369,7 +375,7 @@ class ThrustControl:
             apply_pilot(self.pilot, self.registry.snapshot())
         elif effect is Effect.FAILSAFE:
             values = self.registry.snapshot()
-            self.timeout_s = values["FS_TIMEOUT"]
+            self.timeout_s = self.order.gap_s = values["FS_TIMEOUT"]
             self.fs.action = FailsafeAction.of_code(values[FS_ACTION])
             self.fs.hold_s = values["FS_HOLD_S"]
         elif effect is Effect.SHAPING:

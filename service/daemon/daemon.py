@@ -127,6 +127,9 @@ class Daemon:
             # arming and tuning are the pilot's: the same senders as MANUAL_CONTROL
             self.control.counters.control_wrong_sender += 1
             endpoint.counters.rejected_sender += 1
+        elif mtype in _FOR_US and not self.control.order.admit(
+                (msg.get_srcSystem(), msg.get_srcComponent()), msg.get_seq(), endpoint.rx_time_s):
+            return  # older than, or a copy of, a command applied from its sender: counted there
         elif mtype == "COMMAND_LONG":
             self._on_command(msg)
         elif mtype in POSITION_TARGETS:
@@ -229,6 +232,8 @@ class Daemon:
             await asyncio.sleep(1.0)
             self._announce.check(time.monotonic())
             write_daemon_status(self)
+            if (dropped := self.control.order.report(time.monotonic())) is not None:
+                _log.warning("%s", dropped)
             if time.monotonic() >= next_log_s:
                 next_log_s += log_every_s
                 log_counters(self.status())

@@ -18,6 +18,8 @@ DO_SET_SERVO, MANUAL_CONTROL passed on;
 send_errors, forwarded, handler_errors, evicted_peers, expired_peers); ``daemon``: `DaemonCounters`;
 ``pilot``: the stick counters, the pilot gain in force (``gain``, ``gain_limits``), the
 daemon's buttons (``buttons``: number -> function) and their press counters;
+``pilot_order``: the pilot's command-bearing frames dropped as older than or a copy of one
+applied from the same sender, and the streams started afresh (`service.pilot.ordering`);
 ``output``, ``params``: the counters of those parts; ``allocator``: the modes in
 force (thrusters enabled and reversed); ``supply``: the supply voltage in use, its source
 (config / telemetry / fallback), the filtered battery measurement and
@@ -118,6 +120,7 @@ def daemon_status(daemon: Daemon) -> dict[str, Any]:
         "links": links_status(daemon._endpoints()),
         "daemon": control.counters.as_dict(),
         "pilot": {**control.pilot.counters.as_dict(), **daemon.link.buttons.status()},
+        "pilot_order": control.order.counters.as_dict(),
         "output": control.output.counters.as_dict(),
         "params": daemon.params.counters.as_dict(),
         "mqtt": None if daemon._mqtt is None else daemon._mqtt.counters,
@@ -171,7 +174,7 @@ def write_daemon_status(daemon: Daemon) -> None:
 
 def log_counters(status: dict[str, Any]) -> None:
     """The counters of a status, as one log line."""
-    keys = ("links", "daemon", "pilot", "output", "params")
+    keys = ("links", "daemon", "pilot", "pilot_order", "output", "params")
     counters = {k: status[k] for k in keys}
     counters["assist_guard_trips"] = status["assist"]["guard"]["trips"]
     _log.info("counters %s", json.dumps(counters, separators=(",", ":")))

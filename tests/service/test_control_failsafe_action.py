@@ -26,7 +26,9 @@ _SENDER = mavlink2.MAVLink(None, srcSystem=255, srcComponent=190)
 
 
 def _frame(msg: Any) -> Any:
-    return mavlink2.MAVLink(None).parse_char(msg.pack(_SENDER))
+    data = msg.pack(_SENDER)
+    _SENDER.seq = (_SENDER.seq + 1) % 256  # what MAVLink.send does after packing
+    return mavlink2.MAVLink(None).parse_char(data)
 
 
 def _control(action: int, hold_s: float = 30.0) -> ThrustControl:

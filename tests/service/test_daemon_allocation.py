@@ -50,10 +50,13 @@ def _daemon_control(path: Path) -> Any:
     return control
 
 
+_GCS = mavlink2.MAVLink(None, srcSystem=255, srcComponent=190)  # one sender: its seq advances
+
+
 def _manual_control(x: int, y: int, z: int, r: int) -> Any:
     """A MANUAL_CONTROL from the ground station (system 255), through pymavlink's codec."""
-    sender = mavlink2.MAVLink(None, srcSystem=255, srcComponent=190)
-    data = sender.manual_control_encode(1, x, y, z, r, 0).pack(sender)
+    data = _GCS.manual_control_encode(1, x, y, z, r, 0).pack(_GCS)
+    _GCS.seq = (_GCS.seq + 1) % 256  # what MAVLink.send does after packing
     return mavlink2.MAVLink(None).parse_char(data)
 
 
