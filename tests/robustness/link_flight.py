@@ -2,11 +2,13 @@
 
 `LevelPilot` streams MANUAL_CONTROL at 50 Hz (and a HEARTBEAT a second, which shares its
 sequence counter as a real ground station's does); frame i's forward stick is
-``LEVELS[i % 16]``, 16 levels 100 apart, none of them centred. `calibrate` learns the PWMs the
+``LEVELS[i % 17]``, 17 levels 100 apart, none of them centred (17, not 16: a 300 ms fade loses
+15 frames, and with a period of 16 the first frame through would carry the level of the last
+one before the fade, so it would read as the refresh). `calibrate` learns the PWMs the
 daemon commands for each level over a clean link. `read_flight` turns the outputs the autopilot
 peer recorded into commands: an output whose level differs from the one before is a new
 command, and it came from the latest frame of that level sent before it (the levels repeat
-every 320 ms, far more than any delay tried), so its frame index is known. Then:
+every 340 ms, far more than any delay tried), so its frame index is known. Then:
 
 * older after newer: a command from a frame older than one already applied;
 * first-output latency: from the frame's send to the first output carrying it;
@@ -30,7 +32,7 @@ from tests.support.procs import MavPeer
 
 __all__ = ["LEVELS", "Flight", "LevelPilot", "calibrate", "read_flight"]
 
-LEVELS = tuple(-750 + 100 * k for k in range(16))
+LEVELS = tuple(-850 + 100 * k for k in range(17))  # -850 .. 750, never 0
 RATE_HZ = 50.0
 
 

@@ -4,7 +4,7 @@ real daemon: loss, duplicates, reordering, fades, a ground station that stops.
 A pymavlink ground station (255/190) flies through `ImpairmentProxy` (real UDP on 127.0.0.1,
 both directions impaired) to the daemon's ground-station port; the daemon drives a
 `FakeArduSub` that answers its preflight, and every thruster command it receives is recorded.
-Each frame's forward stick is one of 16 levels (`link_flight`), so every command says which
+Each frame's forward stick is one of 17 levels (`link_flight`), so every command says which
 frame it came from. The figures are printed (`pytest -s`) for docs/robustness.md.
 """
 
