@@ -33,6 +33,7 @@ from service.daemon.arming import Arming
 from service.daemon.assists import DaemonAssists
 from service.daemon.battery import BATTERY_INPUTS, BatteryFollower, FollowSettings
 from service.daemon.failsafe import FailsafeHold
+from service.daemon.motor_test import MotorTest
 from service.daemon.output import MAX_OUTPUT_CHANNEL, OutputSender
 from service.daemon.pacing import OutputPacer
 from service.daemon.status import DaemonCounters
@@ -131,6 +132,7 @@ class ThrustControl:
         self.neutral: Allocation = self.allocator.neutral()
         self.command: Allocation = self.neutral
         self.arming = Arming(config.arming.start_armed)
+        self.motor_test = MotorTest()  # DO_MOTOR_TEST: one thruster, disarmed only
         self.failsafe = True  # no pilot input yet: neutral, not announced
         self.timeout_s = values["FS_TIMEOUT"]
         # the pilot's commands in the sender's order (service.pilot.ordering)
@@ -247,6 +249,8 @@ class ThrustControl:
     def _allocate(self) -> Allocation:
         now_s = time.monotonic()
         armed = self.arming.armed and not self.stopped
+        if (test := self.motor_test.current(now_s, self.arming.armed or self.stopped)) is not None:
+            return test
         if self.failsafe:
             # the input timed out: no pilot demand at all (holding depth, the assists' command)
             self.shaper.reset()

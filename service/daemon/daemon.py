@@ -10,10 +10,12 @@ handled here too; a frame is never forwarded back to the peer it came from.
 
 Tasks (one `asyncio.TaskGroup`, named): ``output`` (refresh, failsafe, systemd watchdog),
 ``preflight`` (the autopilot check, again after each autopilot reboot), ``heartbeat`` (1 Hz),
-``telemetry`` (≤ 10 Hz), ``status`` (status file 1 Hz, counters log), ``rebuild`` (a new
-Allocator off the hot path for a parameter or the battery's voltage), ``mqtt`` (when enabled),
-``stop`` (waits for a stop signal: SIGTERM, SIGINT, SIGHUP or SIGQUIT, see
-`service.daemon.stop_signals`; the signal itself commands neutral at once).
+``telemetry`` (≤ 10 Hz), ``live`` (the live frame a ground-station page draws, 20 Hz,
+`service.daemon.live_view`), ``dives`` (the dive log, `service.daemon.dive_log`), ``status``
+(status file 1 Hz, counters log), ``rebuild`` (a new Allocator off the hot path for a
+parameter or the battery's voltage), ``mqtt`` (when enabled), ``stop`` (waits for a stop
+signal: SIGTERM, SIGINT, SIGHUP or SIGQUIT, see `service.daemon.stop_signals`; the signal
+itself commands neutral at once).
 
 Shutdown order, on every exit path: stop taking input → command neutral → say goodbye
 (systemd STOPPING=1, STATUSTEXT, MQTT goodbye as its task ends) → close transports. A crash of
@@ -39,7 +41,10 @@ from service.autopilot.preflight import Preflight, PreflightState
 from service.config.daemon_config import ServiceConfig
 from service.daemon.announce import Announcer
 from service.daemon.control import FailsafeEvent, ThrustControl
+from service.daemon.dive_log import dive_loop
 from service.daemon.identify import answer_identification
+from service.daemon.live_view import live_loop
+from service.daemon.motor_test import answer_motor_test
 from service.daemon.notify import SdNotifier
 from service.daemon.position_target import POSITION_TARGETS
 from service.daemon.rebuild import rebuild_loop
@@ -160,6 +165,12 @@ class Daemon:
         if msg.target_component != self.component_id:
             return  # broadcast commands are the autopilot's business (the router forwarded it)
         result = self.control.assists.on_command(msg)  # DO_SET_MODE, or None
+        if result is None and msg.command == mavlink2.MAV_CMD_DO_MOTOR_TEST:
+            result, text = answer_motor_test(
+                self.control, msg, now_s=time.monotonic(),
+                preflight_passed=self.link.preflight.state is PreflightState.PASSED)
+            self._say(text, mavlink2.MAV_SEVERITY_INFO if result == 0
+                      else mavlink2.MAV_SEVERITY_WARNING)
         if result is None:
             result = answer_identification(msg, self.gcs, self.link.on_command)
         if self.gcs is not None:
@@ -306,6 +317,8 @@ class Daemon:
             "preflight": self.link.preflight.run,
             "heartbeat": self._heartbeat_loop,
             "telemetry": self._telemetry_loop,
+            "live": lambda: live_loop(self),
+            "dives": lambda: dive_loop(self),
             "status": self._status_loop,
             "rebuild": lambda: rebuild_loop(
                 self.control, lambda text: self._say(text, mavlink2.MAV_SEVERITY_ERROR)),

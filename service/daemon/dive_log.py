@@ -1,0 +1,180 @@
+"""Dive log: every armed period recorded as one compact CSV, beside the status file.
+
+Each dive is ``dives/dive-<UTC start>.csv`` in the status file's folder (no status file: no
+log). While armed, a row is taken at `SAMPLE_HZ` from the command in force and the assists'
+estimate: time, mode, sticks, the demanded, feasible and achieved wrenches, the scales,
+every thruster's thrust and PWM, depth, heading, the supply voltage. Rows are kept in memory
+and appended to the file by a worker thread once a second and at disarm: the thrust path
+never waits for the disk. Disk use is bounded: after each dive the oldest files go first
+until at most `MAX_DIVES` files and `MAX_TOTAL_BYTES` remain, and a dive stops growing at
+`MAX_DIVE_BYTES` (the rest of it is not recorded, and its last row says so).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+from allocator import DOF_NAMES
+
+__all__ = ["MAX_DIVES", "MAX_TOTAL_BYTES", "SAMPLE_HZ", "DiveRecorder", "dive_files",
+           "dive_loop"]
+
+SAMPLE_HZ = 10.0
+MAX_DIVES = 50
+MAX_TOTAL_BYTES = 64 * 1024 * 1024
+MAX_DIVE_BYTES = 16 * 1024 * 1024
+_FLUSH_S = 1.0
+_log = logging.getLogger(__name__)
+
+
+def dive_files(folder: Path) -> list[Path]:
+    """The dive files in ``folder``, oldest first (names sort by their UTC start)."""
+    try:
+        return sorted(p for p in folder.glob("dive-*.csv") if p.is_file())
+    except OSError:
+        return []
+
+
+def _header(n: int, n_sub: int) -> str:
+    cols = ["t_s", "mode", "stick_forward", "stick_lateral", "stick_throttle", "stick_yaw",
+            *(f"{k}_{d}" for k in ("tau_d", "tau_f", "tau_a") for d in DOF_NAMES),
+            "scale", *(f"scale_{k + 1}" for k in range(n_sub)),
+            *(f"thrust_{i + 1}_n" for i in range(n)), *(f"pwm_{i + 1}_us" for i in range(n)),
+            "depth_m", "heading_deg", "supply_v"]
+    return ",".join(cols) + "\n"
+
+
+def _num(value: float | None, digits: int = 3) -> str:
+    if value is None or not math.isfinite(value):
+        return ""
+    return f"{value:.{digits}f}".rstrip("0").rstrip(".") or "0"
+
+
+class DiveRecorder:
+    """Rows in memory, files on disk; `sample` on the loop, `flush` in a worker thread."""
+
+    def __init__(self, folder: Path, n_thrusters: int, n_subsystems: int) -> None:
+        self.folder = folder
+        self.header = _header(n_thrusters, n_subsystems)
+        self.path: Path | None = None
+        self.rows: list[str] = []
+        self.bytes = 0
+        self.start_s = 0.0
+        self.full = False
+        self.dives = 0
+        self.write_errors = 0
+
+    def begin(self, now_s: float) -> None:
+        """A dive starts (armed)."""
+        stamp = time.strftime("%Y%m%d-%H%M%S", time.gmtime())
+        self.path = self.folder / f"dive-{stamp}.csv"
+        self.rows = [self.header]
+        self.bytes = len(self.header)
+        self.start_s = now_s
+        self.full = False
+        self.dives += 1
+
+    def sample(self, now_s: float, mode: int, sticks: tuple[float, ...], command: Any,
+               depth_m: float | None, heading_rad: float | None, supply_v: float) -> None:
+        """One row of the dive in progress."""
+        if self.path is None or self.full:
+            return
+        values = [_num(now_s - self.start_s, 2), str(mode), *(_num(s) for s in sticks[:4]),
+                  *(_num(v, 2) for v in command.tau_demanded.tolist()),
+                  *(_num(v, 2) for v in command.tau_feasible.tolist()),
+                  *(_num(v, 2) for v in command.tau_achieved.tolist()),
+                  _num(float(command.scale)), *(_num(s) for s in command.subsystem_scales),
+                  *(_num(f, 2) for f in command.thrust_n.tolist()),
+                  *(str(p) for p in command.pwm_list()),
+                  _num(depth_m), _num(None if heading_rad is None else
+                                      math.degrees(heading_rad) % 360.0, 1), _num(supply_v, 2)]
+        row = ",".join(values) + "\n"
+        if self.bytes + len(row) > MAX_DIVE_BYTES:
+            self.full = True
+            row = "# dive over the size bound: not recorded from here\n"
+        self.rows.append(row)
+        self.bytes += len(row)
+
+    def take(self) -> tuple[Path | None, list[str]]:
+        """The rows not yet written and their file (the loop hands them to `write`)."""
+        rows, self.rows = self.rows, []
+        return self.path, rows
+
+    def end(self) -> None:
+        """The dive is over (disarmed)."""
+        self.path = None
+
+    def write(self, path: Path, rows: list[str]) -> None:
+        """Append rows to a dive file (worker thread)."""
+        try:
+            self.folder.mkdir(parents=True, exist_ok=True)
+            with path.open("a", encoding="utf-8") as out:
+                out.write("".join(rows))
+        except OSError as exc:
+            self.write_errors += 1
+            _log.warning("dive log: cannot write %s: %s", path, exc)
+
+    def prune(self) -> None:
+        """Oldest dives out until the bounds hold (worker thread)."""
+        files = dive_files(self.folder)
+        sizes = {p: p.stat().st_size for p in files}
+        total = sum(sizes.values())
+        while files and (len(files) > MAX_DIVES or total > MAX_TOTAL_BYTES):
+            oldest = files.pop(0)
+            total -= sizes[oldest]
+            try:
+                oldest.unlink()
+            except OSError as exc:
+                _log.warning("dive log: cannot remove %s: %s", oldest, exc)
+
+
+async def dive_loop(daemon: Any) -> None:
+    """Record each armed period of a running `service.daemon.Daemon` (needs a status file)."""
+    status_file = daemon.config.telemetry.status_file
+    if status_file is None:
+        return
+    control = daemon.control
+    recorder = DiveRecorder(Path(status_file).parent / "dives", daemon.vehicle.n_thrusters,
+                            len(daemon.vehicle.subsystems))
+    period_s = 1.0 / SAMPLE_HZ
+    try:
+        await _record(control, recorder, period_s)
+    finally:
+        path, rows = recorder.take()  # the daemon is stopping: the dive's last second
+        if path is not None and rows:
+            recorder.write(path, rows)
+
+
+async def _record(control: Any, recorder: DiveRecorder, period_s: float) -> None:
+    next_flush_s = time.monotonic() + _FLUSH_S
+    while True:
+        await asyncio.sleep(period_s)
+        now_s = time.monotonic()
+        armed = control.arming.armed and not control.stopped
+        if armed and recorder.path is None:
+            recorder.begin(now_s)
+        if recorder.path is None:
+            continue
+        path = recorder.path
+        if armed:
+            assists = control.assists
+            snap = assists.estimate.snapshot(now_s)
+            s = assists.sticks
+            recorder.sample(now_s, int(assists.mode), (s.forward, s.lateral, s.throttle, s.yaw),
+                            control.command, snap.depth_m,
+                            None if snap.attitude is None else snap.attitude.yaw_rad,
+                            control.battery.in_use_v)
+        else:
+            recorder.end()
+        if not armed or now_s >= next_flush_s:
+            next_flush_s = now_s + _FLUSH_S
+            _, rows = recorder.take()
+            if rows:
+                await asyncio.to_thread(recorder.write, path, rows)
+            if not armed:
+                await asyncio.to_thread(recorder.prune)
