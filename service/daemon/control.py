@@ -240,7 +240,9 @@ class ThrustControl:
         """Allocate the current demand (neutral when disarmed or in failsafe) and send it."""
         self.command = self._allocate()
         now_s = time.monotonic()
-        send_at_s = self.pacer.input_send_at(now_s)
+        send_at_s = self.pacer.input_send_at(now_s, self.command.pwm_list())
+        if send_at_s is None:
+            return  # not news, no token spare: the refresh (or a deferred frame) carries it
         if send_at_s <= now_s or self._loop is None:
             self._send_now(now_s)
         elif self._deferred is None:
@@ -286,7 +288,7 @@ class ThrustControl:
             # frame and sending it, or a timer may run before the failsafe tick after a stall
             self.command = self.neutral
         self.output.send(self.command, self.autopilot)
-        self.pacer.sent_input(now_s)
+        self.pacer.sent_input(now_s, self.command.pwm_list())
 
     def _send_deferred(self) -> None:
         self._deferred = None
@@ -335,7 +337,7 @@ class ThrustControl:
                 self._deferred = None
             self.command = self._allocate()  # the assists' cycle: their correction moves
             self.output.send(self.command, self.autopilot)
-            self.pacer.sent_refresh(now_s)
+            self.pacer.sent_refresh(now_s, self.command.pwm_list())
         return event
 
     def next_tick_s(self) -> float:
