@@ -57,9 +57,13 @@ CMD ["rovalloc", "run", "--config", "/config/daemon.yaml", "--param-file", "/con
 # Engine container-create payload: MAVLink over the host's loopback (BlueOS's mavlink-router
 # endpoint, docs/blueos.md) needs the host network; the bind keeps /config across updates.
 LABEL version="0.1.0"
+# CpuShares: ten times a default container's CPU share under contention (BlueOS's own
+# container, video included, runs at the default 1024); no CapAdd, so no real-time or negative
+# nice (docs/robustness.md).
 LABEL permissions='{\
   "HostConfig": {\
     "NetworkMode": "host",\
+    "CpuShares": 10240,\
     "Binds": ["/usr/blueos/extensions/rov-thrust-allocator:/config:rw"]\
   }\
 }'
