@@ -36,6 +36,12 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from allocator import Vehicle, VehicleDynamics
+from service.assist.coupling import (
+    STEADY_FOR_S,
+    STEADY_RATE_RAD_S,
+    STEADY_TILT_RAD,
+    ArmEstimate,
+)
 from service.assist.design import (
     ATTITUDE_TIMING,
     DEPTH_TIMING,
@@ -140,6 +146,7 @@ class AssistController:
         self._yaw = HoldAxis(PidAxis(g.yaw()), angular=True)
         self._roll = PidAxis(g.roll())
         self._pitch = PidAxis(g.pitch())
+        self.arm = ArmEstimate(g.arm_learn_s, g.arm_max_m)  # horizontals' height error, learned
         self._apply_gains()
         self._mode = AssistMode.MANUAL
         self._pending = False  # a newly accepted mode is engaged on the next update
@@ -148,6 +155,8 @@ class AssistController:
         self._last_s: float | None = None
         self._last_total: tuple[float, ...] = _ZERO6  # pilot + correction, last cycle
         self._last_correction: tuple[float, ...] = _ZERO6
+        self._levelled = (False, False)  # the roll and pitch loops ran last cycle
+        self._steady_s = 0.0  # how long the vehicle has been steady (for the arm estimate)
         self._queued_depth_m: float | None = None  # commanded before the mode was engaged
         self.guard = OscillationGuard()  # trips to MANUAL on a limit cycle (configure() it)
 
@@ -193,6 +202,7 @@ class AssistController:
         self.gains = gains
         self._apply_gains()
         self._depth.set_floor(gains.surface_depth_m)
+        self.arm.configure(gains.arm_learn_s, gains.arm_max_m)
 
     @property
     def sensing_ratios(self) -> tuple[float, float]:
@@ -281,14 +291,20 @@ class AssistController:
         g = self.gains
         corr = [0.0] * 6
         frozen = [False] * 4
-        # Level: an axis whose stick is in use, or that no thruster drives, is the pilot's.
-        for dof, pid, stick, angle, rate, slot in (
-                (_K, self._roll, sticks.roll, att.roll_rad, att.p_rad_s, 1),
-                (_M, self._pitch, sticks.pitch, att.pitch_rad, att.q_rad_s, 2)):
-            if self.owners[dof] is None or abs(stick) > g.yaw_band:
+        # Level: an axis whose stick is in use, or that no thruster drives, is the pilot's. The
+        # moment of the horizontals' force off the file's arm is fed forward (service.assist.
+        # coupling), learned from what these loops supplied while steady.
+        levelling = self._levelling(sticks)
+        self._learn_arm(dt, att, pilot, feedback, levelling, blocked)
+        self._levelled = levelling
+        arm_ff = self.arm.feed_forward(pilot[_X], pilot[_Y])
+        for dof, pid, angle, rate, slot in (
+                (_K, self._roll, att.roll_rad, att.p_rad_s, 1),
+                (_M, self._pitch, att.pitch_rad, att.q_rad_s, 2)):
+            if not levelling[slot - 1]:
                 continue
             terms = pid.update(-angle, 0.0, rate, dt, blocked[dof])
-            corr[dof], frozen[slot] = terms.output, terms.frozen
+            corr[dof], frozen[slot] = terms.output + arm_ff[slot - 1], terms.frozen
         # Heading: the yaw stick commands a rate, the heading is held when it is centred.
         if self.owners[_N] is not None:
             yaw_rate = self._yaw_rate(att)
@@ -315,6 +331,35 @@ class AssistController:
         return self._finish(pilot, tuple(corr), blocked, tuple(frozen))
 
     # -- helpers ---------------------------------------------------------------------------
+    def _levelling(self, sticks: PilotSticks) -> tuple[bool, bool]:
+        """Whether the roll and the pitch loop run: a thruster drives the axis and its stick
+        is centred."""
+        band = self.gains.yaw_band
+        return (self.owners[_K] is not None and abs(sticks.roll) <= band,
+                self.owners[_M] is not None and abs(sticks.pitch) <= band)
+
+    def _learn_arm(self, dt: float, att: Attitude, pilot: tuple[float, ...],
+                   feedback: SaturationFeedback, levelling: tuple[bool, bool],
+                   blocked: Sequence[int]) -> None:
+        """Last cycle's levelling moments, once the vehicle has been steady a while, to the
+        arm estimate; a change of the estimate moves from the integrators into the
+        feed-forward."""
+        if max(abs(att.p_rad_s), abs(att.q_rad_s)) > STEADY_RATE_RAD_S or \
+                max(abs(att.roll_rad), abs(att.pitch_rad)) > STEADY_TILT_RAD:
+            self._steady_s = max(self._steady_s - 2.0 * dt, 0.0)  # a lull is not steady flight
+            return
+        self._steady_s = min(self._steady_s + dt, STEADY_FOR_S)
+        if self._steady_s < STEADY_FOR_S:
+            return
+        last, ran = self._last_correction, self._levelled
+        k = last[_K] if ran[0] and levelling[0] and blocked[_K] == 0 else None
+        m = last[_M] if ran[1] and levelling[1] and blocked[_M] == 0 else None
+        x, y = feedback.horizontal
+        change = self.arm.observe(dt, x, y, k, m)
+        if change:
+            self._roll.reset(self._roll.integrator - change * pilot[_Y])
+            self._pitch.reset(self._pitch.integrator + change * pilot[_X])
+
     @staticmethod
     def _yaw_rate(att: Attitude) -> float:
         """Heading rate (rad/s) of body rates q, r (Euler kinematics, Fossen 2011 §2.2.1)."""
@@ -434,6 +479,8 @@ class AssistController:
 
     def _finish(self, pilot: tuple[float, ...], corr: tuple[float, ...],
                 blocked: tuple[int, ...], frozen: tuple[bool, ...]) -> AssistOutput:
+        if corr is _ZERO6:  # no loop acted this cycle
+            self._levelled = (False, False)
         self._last_correction = corr
         self._last_total = tuple(p + c for p, c in zip(pilot, corr, strict=True))
         events = tuple(self._events)

@@ -103,6 +103,10 @@ class AssistGains:
     settle_timeout_s: float = 1.0
     # 1: cancel the world-vertical part of the pilot's surge and sway force when tilted.
     tilt_ff: float = 1.0
+    # The horizontal thrusters' height error, learned in flight and fed forward to roll and
+    # pitch (service.assist.coupling): the forgetting horizon (0: off) and the largest believed.
+    arm_learn_s: float = 30.0
+    arm_max_m: float = 0.12
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -176,6 +180,7 @@ PARAM_IDS: dict[str, str] = {
     "yaw_rate_ff_nms_rad": "AS_YAW_FF",
     "climb_rate_max_m_s": "AS_SPEED_UP", "descent_rate_max_m_s": "AS_SPEED_DN",
     "yaw_rate_max_rad_s": "AS_YAW_RATE", "depth_brake_m_s2": "AS_DEP_BRAKE",
+    "arm_learn_s": "AS_ARM_TC", "arm_max_m": "AS_ARM_MAX",
     "yaw_brake_rad_s2": "AS_YAW_BRAKE", "surface_depth_m": "AS_SURF_DEPTH",
     "throttle_band": "AS_THR_DZ", "yaw_band": "AS_YAW_DZ",
     "depth_settle_m_s": "AS_DEP_SETTLE", "yaw_settle_rad_s": "AS_YAW_SETTLE",

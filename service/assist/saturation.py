@@ -37,13 +37,16 @@ class SaturationFeedback:
     tau_demanded: tuple[float, ...]
     tau_feasible: tuple[float, ...]
     subsystem_scales: tuple[float, ...] = ()
+    horizontal: tuple[float, float] = (0.0, 0.0)  # body X, Y produced (N)
 
     @classmethod
     def from_allocation(cls, allocation: Allocation) -> SaturationFeedback:
         """The three fields of an :class:`allocator.Allocation`."""
+        achieved = allocation.tau_achieved
         return cls(tuple(float(x) for x in allocation.tau_demanded),
                    tuple(float(x) for x in allocation.tau_feasible),
-                   tuple(float(s) for s in allocation.subsystem_scales))
+                   tuple(float(s) for s in allocation.subsystem_scales),
+                   (float(achieved[0]), float(achieved[1])))
 
     @classmethod
     def from_priority_allocation(cls, allocation: Allocation, pilot: Sequence[float],
@@ -59,7 +62,8 @@ class SaturationFeedback:
         feasible = []
         for i, k in enumerate(owners):
             feasible.append(0.0 if k is None else float(achieved[i]) - scales[k] * pilot[i])
-        return cls(tuple(demanded), tuple(feasible), ())
+        return cls(tuple(demanded), tuple(feasible), (),
+                   (float(achieved[0]), float(achieved[1])))
 
 
 def split_for_allocation(mode: AssistMode, pilot: Sequence[float],

@@ -290,6 +290,10 @@ class DaemonAssists:
             "accepted": dict(self.estimate.accepted),
             "position_targets": self.targets.as_dict(),
             "guard": self.guard_status(now_s),
+            # the horizontals' height error learned in flight (service.assist.coupling)
+            "arm": {"learning": self.controller.arm.time_constant_s > 0.0,
+                    "height_error_m": self.controller.arm.arm_m,
+                    "samples": self.controller.arm.samples},
         }
 
     def guard_status(self, now_s: float) -> dict[str, Any]:

@@ -54,6 +54,9 @@ _MEANINGS: dict[str, str] = {
     "settle_timeout_s": "Hold captured at the latest this long after the stick returns, s",
     "tilt_ff": "Cancel the world-vertical part of the pilot's surge and sway force when "
                "tilted (1 all of it, 0 none), fraction",
+    "arm_learn_s": "Roll and pitch: forgetting horizon of the horizontal thrusters' height error "
+                   "learned in flight and fed forward (0 off), s",
+    "arm_max_m": "Roll and pitch: largest height error of the horizontal thrusters believed, m",
 }
 
 

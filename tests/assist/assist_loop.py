@@ -56,6 +56,8 @@ from simulator import PlantSection, SimConfig, Simulation, load_sim_config
 ROOT = Path(__file__).resolve().parents[2]
 SIM_FILE = ROOT / "config" / "sim_bluerov2.yaml"
 SITL_FILE = ROOT / "config" / "sim_sitl_vectored.yaml"
+SITL_HEAVY_FILE = ROOT / "config" / "sim_sitl_vectored_6dof.yaml"
+HEAVY_FILE = ROOT / "config" / "bluerov2_heavy.yaml"
 SURFACE_HPA = 1013.25
 BUOYANCY_N = 4.9  # the BlueROV2's net buoyancy in these runs (N, up)
 START_DEPTH_M = 2.0

@@ -3,11 +3,12 @@
 A :class:`PlantCase` is a plant (the buoyant BlueROV2 of ``config/sim_bluerov2.yaml``, or
 another sim file such as ArduPilot SITL's submarine, varied by a ``simulator.PlantSection``)
 and the sensing the assists get of it (:class:`~tests.assist.assist_loop.Sensors`). The
-allocator and the assists are always built for ``config/bluerov2.yaml``, as the daemon's: a
-member is a plant they were not tuned on. The ranges covered, one axis at a time and at the
-corners: mass and linear added mass x0.5-2, inertia x0.33-3, thrust per PWM x0.5-1.5, damping
-x0.3-3, net buoyancy -10..+10 N, link latency up to 100 ms, ATTITUDE down to 10 Hz and depth
-down to 5 Hz, SITL's vehicle with its depth noise and with the EKF's depth.
+allocator and the assists are built for ``config/bluerov2.yaml`` (or the member's
+``vehicle_file``), as the daemon's: a member is a plant they were not tuned on. The ranges
+covered, one axis at a time and at the corners: mass and linear added mass x0.5-2, inertia
+x0.33-3, thrust per PWM x0.5-1.5, damping x0.3-3, net buoyancy -10..+10 N, link latency up to
+100 ms, ATTITUDE down to 10 Hz and depth down to 5 Hz, SITL's vehicle with its depth noise and
+with the EKF's depth, and SITL's vectored_6dof vehicle flown with the Heavy's file.
 
 Flown by ``bench/assist_family.py`` through ``tests.assist.manoeuvres``.
 """
@@ -18,10 +19,13 @@ import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from allocator import load_vehicle
 from service.assist import AssistGains
 from simulator import PlantSection, SimConfig
 from tests.assist.assist_loop import (
+    HEAVY_FILE,
     SITL_FILE,
+    SITL_HEAVY_FILE,
     SITL_SENSORS,
     ClosedLoop,
     DepthFeed,
@@ -42,6 +46,7 @@ class PlantCase:
     plant: PlantSection = field(default_factory=PlantSection)
     sensors: Sensors = field(default_factory=Sensors)
     sim_file: Path | None = None
+    vehicle_file: Path | None = None  # the daemon's vehicle file (None: config/bluerov2.yaml)
 
     def config(self) -> SimConfig:
         """The simulated vehicle."""
@@ -51,7 +56,8 @@ class PlantCase:
     def loop(self, gains: AssistGains | None = None, *, pilot_gain: float = 1.0,
              seed: int = 1) -> ClosedLoop:
         """A fresh closed loop on this plant, assists and allocator for the BlueROV2."""
-        return ClosedLoop(gains, plant=self.config(), sensors=self.sensors,
+        vehicle = None if self.vehicle_file is None else load_vehicle(self.vehicle_file)
+        return ClosedLoop(gains, plant=self.config(), sensors=self.sensors, vehicle=vehicle,
                           pilot_gain=pilot_gain, seed=seed)
 
 
@@ -82,6 +88,10 @@ FAMILY: tuple[PlantCase, ...] = (
     PlantCase("sitl_ekf", sensors=_SITL_EKF, sim_file=SITL_FILE),
     PlantCase("sitl_ekf_5hz", sensors=dataclasses.replace(_SITL_EKF, depth_hz=5.0),
               sim_file=SITL_FILE),
+    # SITL's vectored_6dof vehicle flown with the Heavy's file, whose horizontals sit 8.5 cm
+    # below the centre of mass where SITL's act at it
+    PlantCase("sitl_heavy", sensors=_SITL_EKF, sim_file=SITL_HEAVY_FILE,
+              vehicle_file=HEAVY_FILE),
     # the corners: the fastest plant (light, strong thrust, low damping), the same heard late,
     # the slowest (heavy, weak thrust) heard seldom
     PlantCase("fastest", _FASTEST),

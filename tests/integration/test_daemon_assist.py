@@ -144,6 +144,8 @@ def test_an_oscillating_roll_drops_to_manual_once_and_the_pilot_may_ask_again(
         status = daemon.wait_status(lambda s: s["assist"]["mode"] == "STABILIZE")
         assert status["assist"]["guard"]["trips"] == {"depth": 0, "roll": 0, "pitch": 0,
                                                       "yaw": 0}
+        arm = status["assist"]["arm"]  # level with the sticks centred: no force, no arm learned
+        assert arm["learning"] is True and arm["height_error_m"] == 0.0
         sensors.roll_rocking_rad = 0.35  # ±20° at 3 Hz: the roll loop bangs to its bound
         said = _fly(gcs, 5.0, "oscillating")
         assert said is not None and said.text == "ASSIST: ROLL oscillating, MANUAL"

@@ -1,0 +1,137 @@
+"""The height of the horizontal thrusters above or below the centre of mass, learned in flight.
+
+A horizontal force acting off the centre of mass turns the vehicle: the four horizontals of a
+BlueROV2 share one plane, so a body force (X, Y) from them yields ``K = −z·Y`` and ``M = z·X``
+(Fossen 2011, §2.2: ``r × f``), z their height along body down. The allocator takes z from the
+vehicle file and cancels that moment with the vertical thrusters. When the vehicle's z is not the
+file's (ballast, a payload, a tether's pull point, the Heavy kit, or a plant with no such arm at
+all, as ArduPilot SITL's), the error ``a = z_true − z_file`` leaves a moment
+
+    K_d = −a·Y,    M_d = a·X
+
+that the roll and pitch loops take out only as fast as their integrators move (seconds), so the
+vehicle tilts with every change of surge or sway. Once ``a`` is known it is cancelled at once:
+the loops add ``a·Y`` to K and ``−a·X`` to M, with the pilot's force of that cycle.
+
+Learned by recursive least squares with exponential forgetting (Åström & Wittenmark, *Adaptive
+Control*, 2nd ed. 1995, §2.2) from the moment the levelling loops supply when the vehicle is
+steady (small body rates for a while, not far from level, the loop not at a saturation): then
+that moment balances the disturbance. Any steady moment that goes with the horizontal force is
+learned with it: on a buoyant vehicle rising in STABILIZE while it sways, the added mass's Munk
+moment (Fossen 2011 §6.3, K from v·w) reads as about a centimetre of arm. That is the moment of
+that flight, cancelled as long as it lasts; forgetting follows a change of flight. One sample
+is one row per levelling loop that runs::
+
+    u_K = c_K + a·Y        u_M = c_M − a·X
+
+with ``c_K``, ``c_M`` the steady trim (a lateral centre of mass, a tether), which the loops'
+integrators hold anyway but which must not be read as ``a``. One ``a`` for both axes (one
+plane), so the forward flight of a DEPTH HOLD teaches the sway of a later STABILIZE. The
+estimate is bounded (``arm_max_m``); its covariance is capped at the prior so that a long
+hover without horizontal force does not wind it up. A change of the estimate is moved out of the
+integrators into the feed-forward in the same cycle (``handover``), so learning never steps the
+total moment.
+"""
+
+from __future__ import annotations
+
+import math
+
+__all__ = ["ArmEstimate"]
+
+# Prior standard deviations: the trims (N·m) and the arm error (m); the residual of one row (N·m).
+_SIGMA_TRIM_NM = 4.0
+_SIGMA_ARM_M = 0.05
+_SIGMA_ROW_NM = 1.0
+# A sample counts once the vehicle has been steady this long (a passing lull in a manoeuvre
+# is no steady flight), and the estimate moves by no more than this rate (m/s).
+STEADY_FOR_S = 0.5
+_MAX_SLEW_M_S = 0.2
+# Samples are taken only while the vehicle is this steady.
+STEADY_RATE_RAD_S = 0.05
+# Tilted, the restoring moment adds to what the loops supply; it shrinks as the feed-forward
+# brings the vehicle level, so a tilt this large still teaches the right sign and most of it.
+STEADY_TILT_RAD = math.radians(15.0)
+# Horizontal force below this (N) says nothing about the arm: only the trims learn from it.
+_MIN_FORCE_N = 5.0
+
+
+class ArmEstimate:
+    """``a`` (m) and the two trims, from the levelling loops' steady moments (module docstring).
+
+    ``time_constant_s``: the forgetting horizon (0: learning off, ``a`` stays 0); ``bound_m``:
+    the largest ``|a|`` believed.
+    """
+
+    def __init__(self, time_constant_s: float, bound_m: float) -> None:
+        self.time_constant_s = float(time_constant_s)
+        self.bound_m = float(bound_m)
+        self._prior = (_SIGMA_TRIM_NM**2, _SIGMA_TRIM_NM**2, _SIGMA_ARM_M**2)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget everything learned (a new vehicle)."""
+        self._theta = [0.0, 0.0, 0.0]  # c_K, c_M, a
+        self._p = [[self._prior[i] if i == j else 0.0 for j in range(3)] for i in range(3)]
+        self.samples = 0
+
+    def configure(self, time_constant_s: float, bound_m: float) -> None:
+        """New tuning; what was learned is kept (within the new bound)."""
+        self.time_constant_s, self.bound_m = float(time_constant_s), float(bound_m)
+        self._theta[2] = min(max(self._theta[2], -self.bound_m), self.bound_m)
+        if self.time_constant_s <= 0.0:
+            self.reset()
+
+    @property
+    def arm_m(self) -> float:
+        """The arm error in use (m, positive: the horizontals lower than the file says)."""
+        return self._theta[2] if self.time_constant_s > 0.0 else 0.0
+
+    def feed_forward(self, x_n: float, y_n: float) -> tuple[float, float]:
+        """(K, M) to add for a horizontal force (X, Y) of the horizontals (N·m)."""
+        a = self.arm_m
+        return a * y_n, -a * x_n
+
+    def observe(self, dt_s: float, x_n: float, y_n: float, k_nm: float | None,
+                m_nm: float | None) -> float:
+        """One steady sample: the horizontals' force (X, Y) produced and the whole moment each
+        levelling loop supplied (feed-forward included; None: that loop did not run or is not
+        steady). Returns the change of ``a`` (m), which the caller hands over (see module)."""
+        if self.time_constant_s <= 0.0 or dt_s <= 0.0 or (k_nm is None and m_nm is None):
+            return 0.0
+        before = self._theta[2]
+        self._forget(math.exp(-dt_s / self.time_constant_s))
+        informative = math.hypot(x_n, y_n) >= _MIN_FORCE_N
+        if k_nm is not None:
+            self._row((1.0, 0.0, y_n if informative else 0.0), k_nm)
+        if m_nm is not None:
+            self._row((0.0, 1.0, -x_n if informative else 0.0), m_nm)
+        slew = _MAX_SLEW_M_S * dt_s
+        self._theta[2] = min(max(self._theta[2], before - slew, -self.bound_m),
+                             before + slew, self.bound_m)
+        self.samples += 1
+        return self._theta[2] - before
+
+    def _forget(self, lam: float) -> None:
+        p = self._p
+        for i in range(3):
+            for j in range(3):
+                p[i][j] /= lam
+        for i, cap in enumerate(self._prior):  # no wind-up beyond the prior
+            if p[i][i] > cap:
+                s = math.sqrt(cap / p[i][i])
+                for j in range(3):
+                    p[i][j] *= s
+                    p[j][i] *= s
+
+    def _row(self, phi: tuple[float, float, float], u: float) -> None:
+        p, theta = self._p, self._theta
+        p_phi = [sum(p[i][j] * phi[j] for j in range(3)) for i in range(3)]
+        denominator = _SIGMA_ROW_NM**2 + sum(phi[i] * p_phi[i] for i in range(3))
+        gain = [v / denominator for v in p_phi]
+        residual = u - sum(phi[i] * theta[i] for i in range(3))
+        for i in range(3):
+            theta[i] += gain[i] * residual
+        for i in range(3):
+            for j in range(3):
+                p[i][j] -= gain[i] * p_phi[j]
