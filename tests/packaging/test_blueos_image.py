@@ -134,3 +134,10 @@ def test_image_builds_and_runs_the_daemon_as_rovalloc(tmp_path: Path) -> None:
     finally:
         subprocess.run(["docker", "image", "rm", "-f", tag], capture_output=True, timeout=120,
                        check=False)
+
+
+def test_the_daemon_gets_cpu_precedence_without_real_time_privileges() -> None:
+    host = json.loads(labels(DOCKERFILE.read_text())["permissions"])["HostConfig"]
+    assert host["CpuShares"] >= 4 * 1024  # a default container has 1024 (docs/robustness.md)
+    # SYS_NICE would also grant real-time scheduling; privileged everything
+    assert "CapAdd" not in host and not host.get("Privileged", False)

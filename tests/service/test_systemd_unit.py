@@ -36,6 +36,16 @@ def test_unit_has_required_settings() -> None:
     assert " run --config " in s["ExecStart"]
 
 
+def test_unit_gives_cpu_precedence_without_real_time() -> None:
+    s = settings()
+    assert int(s["CPUWeight"]) >= 500  # a default unit has 100 (docs/robustness.md)
+    assert -10 <= int(s["Nice"]) < 0
+    assert int(s["IOWeight"]) > 100
+    assert s["RestrictRealtime"] == "yes"
+    assert s.get("CPUSchedulingPolicy", "other") in ("other", "batch")
+    assert "LimitRTPRIO" not in s and "CAP_SYS_NICE" not in s.get("AmbientCapabilities", "")
+
+
 @pytest.mark.skipif(shutil.which("systemd-analyze") is None, reason="systemd-analyze absent")
 def test_systemd_analyze_verify(tmp_path: Path) -> None:
     rovalloc = Path(sys.executable).parent / "rovalloc"
