@@ -23,9 +23,11 @@ SHIPPED_FILES = (
     "daemon.yaml",
     "sim_bluerov2.yaml",
     "sim_sitl_vectored.yaml",
+    "sim_sitl_vectored_6dof.yaml",
     "sitl-submarine-thrust.SOURCE.md",
     "sitl-submarine-thrust.csv",
     "sitl_vectored.yaml",
+    "sitl_vectored_6dof.yaml",
     "t200-performance-10-20V.csv",
     "t200-performance-10-20V.SOURCE.md",
 )
