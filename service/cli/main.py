@@ -26,6 +26,7 @@ SUBCOMMANDS: tuple[tuple[str, str, str], ...] = (
     ("sim", "simulator.cli", "register"),
     ("demo", "demo.run", "register"),
     ("param-metadata", "service.params.metadata", "register"),
+    ("web", "service.web.cli", "register"),
 )
 _NAMES = frozenset(name for name, _, _ in SUBCOMMANDS)
 

@@ -19,7 +19,7 @@ REPO = Path(__file__).resolve().parents[2]
 CONFIG = REPO / "config"
 _MODULE = re.compile(r"(?<![/\w])(service|simulator|demo|allocator|mavlink_bridge)\.[a-z_]{2,}")
 ORDER = ["run", "setup-autopilot", "check-config", "allocate", "envelope", "sim", "demo",
-         "param-metadata"]
+         "param-metadata", "web"]
 
 
 def _subparsers(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:

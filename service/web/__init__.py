@@ -1,0 +1,1 @@
+"""The vehicle's web page (`rovalloc web`): its own process, a ground station of the daemon."""
