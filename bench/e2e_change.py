@@ -105,13 +105,15 @@ def classify(pwms: Sequence[int], table: Sequence[Sequence[int]]) -> int | None:
 
 def change_latencies(plan: Schedule, send_ns: Sequence[int],
                      outputs: Sequence[tuple[int, int | None]], first_change: int,
-                     last_frame: int) -> tuple[list[float], int]:
-    """(latency µs of each change answered, changes never answered) for the changes whose first
+                     last_frame: int) -> tuple[list[float], int, list[int]]:
+    """(latency µs of each change answered, changes never answered, send ns of the first frame
+    of each change answered) for the changes whose first
     frame is in [first_change frame, last_frame): `outputs` is (receive ns, position or None)
     in arrival order. Only the first output on a change's position after that change's first
     frame was sent counts; outputs of any other position are in flight or repeats."""
     changes = [c for c in plan.changes if first_change <= c < last_frame]
     lat: list[float] = []
+    at_ns: list[int] = []
     missed = 0
     j = 0
     for n, c in enumerate(changes):
@@ -130,7 +132,8 @@ def change_latencies(plan: Schedule, send_ns: Sequence[int],
             missed += 1
         else:
             lat.append((found - t_change) / 1000.0)
-    return lat, missed
+            at_ns.append(t_change)
+    return lat, missed, at_ns
 
 
 @dataclass
@@ -158,6 +161,7 @@ class Segment:
     wall_s: float
     sent_total: int  # with the warm-up
     rx_queue_max_b: int = 0
+    change_ns: list[int] = field(default_factory=list)  # first frame of each change answered
 
 
 def rc_payloads(sock: socket.socket) -> list[tuple[int, bytes]]:
@@ -257,10 +261,10 @@ def run_segment(target: Target, others: list[socket.socket], ground: Ground, rat
         if wall0 <= t_ns <= wall1:
             frames_in += 1
             unknown += pos is None
-    lat, missed = change_latencies(plan, send_ns, outputs, n_warm, n)
+    lat, missed, at_ns = change_latencies(plan, send_ns, outputs, n_warm, n)
     n_changes = len(lat) + missed
     return Segment(np.asarray(lat), n_changes, missed, n - n_warm, frames_in, unknown,
-                   (cpu1 - cpu0) / 1e9, (wall1 - wall0) / 1e9, n, rx_max)
+                   (cpu1 - cpu0) / 1e9, (wall1 - wall0) / 1e9, n, rx_max, at_ns)
 
 
 def idle_rate(target: Target, seconds: float) -> dict[str, float]:

@@ -62,8 +62,9 @@ def _plan(rate_hz: float = 1000.0, seconds: float = 10.0) -> tuple[Schedule, lis
 def test_a_prompt_relay_measures_its_own_delay() -> None:
     plan, send_ns = _plan()
     outputs = [(t + 300_000, p) for t, p in zip(send_ns, plan.position, strict=True)]
-    lat, missed = change_latencies(plan, send_ns, outputs, 0, len(send_ns))
+    lat, missed, at_ns = change_latencies(plan, send_ns, outputs, 0, len(send_ns))
     assert missed == 0 and len(lat) == len(plan.changes)
+    assert at_ns == [send_ns[c] for c in plan.changes]
     assert all(abs(x - 300.0) < 1e-6 for x in lat)
 
 
@@ -78,7 +79,7 @@ def test_a_paced_coalescing_relay_is_measured_by_the_wait_for_its_slot() -> None
         while i + 1 < len(send_ns) and send_ns[i + 1] <= t:
             i += 1
         outputs.append((t + 100_000, plan.position[i]))
-    lat, missed = change_latencies(plan, send_ns, outputs, 0, len(send_ns))
+    lat, missed, _ = change_latencies(plan, send_ns, outputs, 0, len(send_ns))
     assert missed == 0
     expected = []
     for c in plan.changes:
@@ -94,7 +95,7 @@ def test_late_old_commands_are_ignored_and_unanswered_changes_are_missed() -> No
     outputs = [(send_ns[a] + 1_000, plan.position[a - 1]),  # the old position, still in flight
                (send_ns[a] + 2_000, None),  # neutral
                (send_ns[a] + 5_000, plan.position[a])]  # only then the new one
-    lat, missed = change_latencies(plan, send_ns, outputs, a, b + 1)
-    assert lat == [5.0]
+    lat, missed, at_ns = change_latencies(plan, send_ns, outputs, a, b + 1)
+    assert lat == [5.0] and at_ns == [send_ns[a]]
     assert missed == 1  # change b: no command ever carried it
     assert len(POSITIONS) >= 3  # a change never goes back to the position before
