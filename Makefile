@@ -9,7 +9,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test lint typecheck bench bench-e2e broker browser clean lock param-metadata param-reference config-reference mqtt-schemas
+.PHONY: run test check lint typecheck bench bench-e2e broker browser clean lock param-metadata param-reference config-reference mqtt-schemas
 
 LOCKS := requirements.lock requirements-dev.lock
 LOCK_VENV := .lock-venv
@@ -58,6 +58,16 @@ test: $(STAMP) broker browser
 	$(BIN)/ruff check allocator mavlink_bridge service simulator demo tests bench
 	$(BIN)/mypy
 	$(BIN)/python -m pytest -q
+
+# The inner loop: lint, types, and the unit and property tests that open no socket and start no
+# process (tests/support/no_io.py makes one that does fail, and lists those it deselects).
+CHECK_TESTS := tests/allocator tests/assist tests/mavlink_bridge tests/service tests/simulator \
+	tests/autopilot tests/support tests/packaging/test_readme.py
+
+check: $(STAMP)
+	$(BIN)/ruff check allocator mavlink_bridge service simulator demo tests bench
+	$(BIN)/mypy
+	$(BIN)/python -m pytest -q -p tests.support.no_io $(CHECK_TESTS)
 
 lint: $(STAMP)
 	$(BIN)/ruff check allocator mavlink_bridge service simulator demo tests bench
