@@ -12,7 +12,7 @@ Per cycle (the daemon)::
     feedback = SaturationFeedback.from_priority_allocation(allocation, part, owners)
 """
 
-from service.assist.controller import AssistController, AssistOutput, PilotSticks
+from service.assist.controller import AssistController
 from service.assist.errors import AssistError
 from service.assist.gains import PARAM_IDS, AssistGains, AxisGains
 from service.assist.guard import (
@@ -42,6 +42,7 @@ from service.assist.sensing import (
     SensingConfig,
     VehicleEstimate,
 )
+from service.assist.signals import AssistOutput, PilotSticks
 
 __all__ = [
     "GUARD_PARAMS",

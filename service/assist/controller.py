@@ -33,7 +33,6 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 from allocator import Vehicle, VehicleDynamics
 from service.assist.coupling import (
@@ -63,64 +62,17 @@ from service.assist.saturation import (
     subsystem_of_dof,
 )
 from service.assist.sensing import Attitude, EstimateSnapshot
+from service.assist.signals import AssistOutput, PilotSticks, shaped
 
-__all__ = ["AssistController", "AssistOutput", "PilotSticks"]
+__all__ = ["AssistController"]
 
 _X, _Y, _Z, _K, _M, _N = range(6)
 _DT_MAX_S = 0.1  # a longer gap between updates is integrated as this much
 _ZERO6: tuple[float, ...] = (0.0,) * 6
-_AXIS_ABSENT = 32767  # MANUAL_CONTROL: INT16_MAX = axis not present
 # A large hold error (after a tug, a saturation) is closed at no more than this, whatever the
 # pilot's climb rate: the loop's P term is bounded to kd times it (service.assist.pid).
 _HOLD_CLOSING_RATE_M_S = 0.5
 _RATIO_STEP = 0.05  # the sensing schedule is applied again when a factor moves by more
-
-
-@dataclass(frozen=True)
-class PilotSticks:
-    """Normalised sticks in [-1, 1]: forward, lateral, throttle (+1 full up), yaw (+ right),
-    roll and pitch (the MANUAL_CONTROL extensions, 0 when absent)."""
-
-    forward: float = 0.0
-    lateral: float = 0.0
-    throttle: float = 0.0
-    yaw: float = 0.0
-    roll: float = 0.0
-    pitch: float = 0.0
-
-    @classmethod
-    def from_manual_control(cls, x: int, y: int, z: int, r: int, s: int = 0, t: int = 0,
-                            enabled_extensions: int = 0, *, symmetric_z: bool = False
-                            ) -> PilotSticks:
-        """From raw MANUAL_CONTROL axes (z 0..1000 with 500 neutral, or ±1000 if symmetric)."""
-        def axis(v: int, centre: float, half: float) -> float:
-            return 0.0 if v == _AXIS_ABSENT else min(max((v - centre) / half, -1.0), 1.0)
-        return cls(axis(x, 0, 1000.0), axis(y, 0, 1000.0),
-                   axis(z, 0, 1000.0) if symmetric_z else axis(z, 500, 500.0),
-                   axis(r, 0, 1000.0),
-                   axis(t, 0, 1000.0) if enabled_extensions & 0x02 else 0.0,
-                   axis(s, 0, 1000.0) if enabled_extensions & 0x01 else 0.0)
-
-
-@dataclass(frozen=True)
-class AssistOutput:
-    """One cycle's result; ``tau_correction`` (N, N·m) is added to the pilot's wrench."""
-
-    mode: AssistMode
-    tau_correction: tuple[float, ...]
-    events: tuple[str, ...]  # status texts to send (STATUSTEXT), oldest first
-    depth_target_m: float | None  # the depth held or being gone to (None: pilot's rate, settling)
-    heading_target_rad: float | None
-    integrators: tuple[float, float, float, float]  # depth (N), roll, pitch, yaw (N·m)
-    frozen: tuple[bool, bool, bool, bool]  # that integrator was held at a saturation
-    blocked: tuple[int, ...]  # per DOF, from the feedback (see service.assist.saturation)
-    guard_tripped: GuardAxis | None = None  # the oscillation trip in force (service.assist.guard)
-
-
-def _shaped(stick: float, band: float) -> float:
-    """Stick beyond its band, rescaled so full stick stays 1 (0 inside the band)."""
-    magnitude = (abs(stick) - band) / (1.0 - band)
-    return 0.0 if magnitude <= 0.0 else math.copysign(min(magnitude, 1.0), stick)
 
 
 class AssistController:
@@ -308,7 +260,7 @@ class AssistController:
         # Heading: the yaw stick commands a rate, the heading is held when it is centred.
         if self.owners[_N] is not None:
             yaw_rate = self._yaw_rate(att)
-            stick = _shaped(sticks.yaw, g.yaw_band)
+            stick = shaped(sticks.yaw, g.yaw_band)
             rate_cmd = None if stick == 0.0 else stick * g.yaw_rate_max_rad_s
             terms = self._yaw.step(now_s, dt, att.yaw_rad, yaw_rate, rate_cmd, blocked[_N],
                                    g.yaw_settle_rad_s, g.settle_timeout_s, g.yaw_rate_max_rad_s,
@@ -376,7 +328,7 @@ class AssistController:
     def _depth_step(self, now_s: float, dt: float, sticks: PilotSticks, depth_m: float,
                     depth_rate: float, blocked: Sequence[int]) -> PidTerms:
         g = self.gains
-        stick = _shaped(sticks.throttle, g.throttle_band)
+        stick = shaped(sticks.throttle, g.throttle_band)
         rate_cmd = None
         if stick != 0.0:  # up stick: negative (rising) depth rate
             rate_cmd = -stick * (g.climb_rate_max_m_s if stick > 0.0 else g.descent_rate_max_m_s)
@@ -415,14 +367,14 @@ class AssistController:
         if self.owners[_N] is not None:  # the heading loop's moment is the whole N
             readings[GuardAxis.YAW] = AxisReading(
                 pilot[_N] + corr[_N], g.yaw_out_max_nm, blocked[_N],
-                self._held_error(self._yaw, att.yaw_rad), _shaped(sticks.yaw, g.yaw_band))
+                self._held_error(self._yaw, att.yaw_rad), shaped(sticks.yaw, g.yaw_band))
         if self._mode is AssistMode.DEPTH_HOLD and depth_m is not None:
             # the depth loop's vertical force: the total body force along the down axis
             down_b = self._down_b(att.roll_rad, att.pitch_rad)
             force = sum(d * (p + c) for d, p, c in zip(down_b, pilot[:3], corr[:3], strict=True))
             readings[GuardAxis.DEPTH] = AxisReading(
                 force, g.depth_out_max_n, blocked[_Z], self._held_error(self._depth, depth_m),
-                _shaped(sticks.throttle, g.throttle_band))
+                shaped(sticks.throttle, g.throttle_band))
         tripped = self.guard.update(now_s, readings)
         if tripped is None:
             return False
