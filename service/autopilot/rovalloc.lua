@@ -199,17 +199,17 @@ end
 
 -- Frames --------------------------------------------------------------------------------------
 
--- Whether a queued message is an RC_CHANNELS_OVERRIDE from our sender; its magic and payload
--- length when it is. Cheap, because every queued message goes through it.
+-- Whether a queued message is an RC_CHANNELS_OVERRIDE from our sender; its magic, payload
+-- length and sequence number when it is. Cheap, because every queued message goes through it.
 local function from_us(msg, cfg)
     if type(msg) ~= 'string' or #msg < PAYLOAD_AT - 1 then
         return false
     end
-    local magic, len, _, _, _, sysid, compid, msgid = string.unpack(HEADER_FORMAT, msg, HEADER_AT)
+    local magic, len, _, _, seq, sysid, compid, msgid = string.unpack(HEADER_FORMAT, msg, HEADER_AT)
     if msgid ~= MSG_ID_RC_CHANNELS_OVERRIDE or sysid ~= cfg.sysid or compid ~= cfg.compid then
         return false
     end
-    return true, magic, len
+    return true, magic, len, seq
 end
 
 local IGNORED, REFUSED, VALID = 1, 2, 3
@@ -256,8 +256,15 @@ local commanded_ms = {}
 local written_ms = {}
 local written_pwm = {}
 
-local counts = {rx = 0, bad = 0, ignored = 0}
+local counts = {rx = 0, bad = 0, ignored = 0, old = 0}
 local last_valid_ms = nil
+-- The sequence number of the frame applied last. The daemon's frames carry its link's MAVLink
+-- sequence number (one up per frame it sends there); a frame is newer when (seq - applied) mod
+-- 256 is in 1..127. A link that reorders or duplicates (a serial radio, a second route) would
+-- otherwise take the outputs back to an older command. Forgotten when the commands lapse: a
+-- restarted daemon's counter starts anywhere, and its first frame must be taken.
+local applied_seq = nil
+local NEWER_SPAN = 127
 local lapsed = false
 local last_report_ms = nil
 
@@ -306,6 +313,7 @@ local function report(now, cfg)
         gcs:send_named_float('RVA_RX', counts.rx)
         gcs:send_named_float('RVA_BAD', counts.bad)
         gcs:send_named_float('RVA_IGN', counts.ignored)
+        gcs:send_named_float('RVA_OLD', counts.old)
     end
 end
 
@@ -320,43 +328,59 @@ local function step()
     -- Drain what is queued. Every message is looked at cheaply; frames of ours that waited
     -- longer than a hold are stale (restarting the hold with them would extend a dead daemon's
     -- last command).
-    local ours, magics, lens = {}, {}, {}
+    local ours, magics, lens, seqs = {}, {}, {}, {}
     for _ = 1, QUEUE_DEPTH do
         local msg, _, received = mavlink:receive_chan()
         if msg == nil then
             break
         end
-        local mine, magic, len = from_us(msg, cfg)
+        local mine, magic, len, seq = from_us(msg, cfg)
         if not mine then
             counts.ignored = counts.ignored + 1
         elseif received ~= nil and since(now, received:toint()) >= cfg.takeover_ms then
             refuse(now, 'stale frame')
         else
             local k = #ours + 1
-            ours[k], magics[k], lens[k] = msg, magic, len
+            ours[k], magics[k], lens[k], seqs[k] = msg, magic, len, seq
         end
     end
-    -- Judge ours newest first: the newest valid frame is the one applied. A whole check costs a
-    -- few hundred VM instructions, and a run that exceeds SCR_VM_I_COUNT (10000 by default)
-    -- unloads the script, so a flood beyond MAX_JUDGED frames in one run is refused unread.
-    local newest = nil
+    if last_valid_ms ~= nil and since(now, last_valid_ms) >= cfg.takeover_ms then
+        applied_seq = nil
+    end
+    -- Judge ours newest first; of the valid frames newer than the one applied last, the newest
+    -- by sequence number is applied (the newest to arrive when none was applied yet). Older
+    -- frames and copies are dropped unread (RVA_OLD). A whole check costs a few hundred VM
+    -- instructions, and a run that exceeds SCR_VM_I_COUNT (10000 by default) unloads the
+    -- script, so a flood beyond MAX_JUDGED frames in one run is refused unread.
+    local newest, newest_seq, newest_ahead = nil, nil, -1
     for i = #ours, 1, -1 do
         if #ours - i >= MAX_JUDGED then
             refuse(now, i .. ' frames over ' .. MAX_JUDGED .. '/run')
             counts.bad = counts.bad + i - 1
             break
         end
-        local verdict, detail = judge(ours[i], magics[i], lens[i], cfg)
-        if verdict == VALID then
-            counts.rx = counts.rx + 1
-            newest = newest or detail
-        elseif verdict == REFUSED then
-            refuse(now, detail)
+        local ahead = 0
+        if applied_seq ~= nil then
+            ahead = (seqs[i] - applied_seq) & 0xFF
+        end
+        if applied_seq ~= nil and (ahead == 0 or ahead > NEWER_SPAN) then
+            counts.old = counts.old + 1
         else
-            counts.ignored = counts.ignored + 1
+            local verdict, detail = judge(ours[i], magics[i], lens[i], cfg)
+            if verdict == VALID then
+                counts.rx = counts.rx + 1
+                if ahead > newest_ahead then
+                    newest, newest_seq, newest_ahead = detail, seqs[i], ahead
+                end
+            elseif verdict == REFUSED then
+                refuse(now, detail)
+            else
+                counts.ignored = counts.ignored + 1
+            end
         end
     end
     if newest ~= nil then
+        applied_seq = newest_seq
         if last_valid_ms == nil then
             text(MAV_SEVERITY_INFO, SCRIPT_NAME .. ': commands received')
         elseif lapsed then

@@ -3,6 +3,7 @@ as the C struct mavlink_message_t that ArduPilot's mavlink:receive_chan() hands 
 
 from __future__ import annotations
 
+import itertools
 import struct
 
 from pymavlink.dialects.v10 import common as mavlink1
@@ -13,6 +14,8 @@ STRUCT_SIZE = 291
 # What lies in the struct past a frame's payload; not zero, so that a script reading past `len`
 # would see nonsense.
 FILLER = 0xA5
+# One link's sequence counter, as the daemon's: every frame built here is one up on the last.
+_SEQ = itertools.count()
 
 
 def rc_override(
@@ -25,15 +28,20 @@ def rc_override(
     chan17: int = 0,
     chan18: int = 0,
     mavlink_version: int = 2,
+    seq: int | None = None,
 ) -> bytes:
-    """RC_CHANNELS_OVERRIDE on the wire, `pwm` = {output N (1..16): µs}, other outputs 0."""
+    """RC_CHANNELS_OVERRIDE on the wire, `pwm` = {output N (1..16): µs}, other outputs 0;
+    sequence number `seq` (None: the next of the module's counter)."""
     chans = [pwm.get(n, 0) for n in range(1, 17)] + [chan17, chan18]
+    seq = next(_SEQ) % 256 if seq is None else seq
     if mavlink_version == 1:
         mav1 = mavlink1.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+        mav1.seq = seq
         msg1 = mavlink1.MAVLink_rc_channels_override_message(
             target_system, target_component, *chans[:8])
         return bytes(msg1.pack(mav1))
     mav = mavlink2.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+    mav.seq = seq
     msg = mavlink2.MAVLink_rc_channels_override_message(target_system, target_component, *chans)
     return bytes(msg.pack(mav))
 
