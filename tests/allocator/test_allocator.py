@@ -44,15 +44,27 @@ def test_min_norm_is_the_minimum_norm_inside_the_box(heavy: Vehicle) -> None:
     alloc = Allocator(heavy, Feasibility.EXACT, Distribution.MIN_NORM)
     t_mat, lo, hi = heavy.B, alloc.f_min_n, alloc.f_max_n
     rng = np.random.default_rng(5)
+    compared = optimal = 0
     for tau in random_wrenches(rng, 40):
         result = alloc.allocate(tau)
         target = result.tau_achieved
+        ours = result.thrust_n @ result.thrust_n
         ref = minimize(lambda f: f @ f, np.clip(np.linalg.pinv(t_mat) @ target, lo, hi),
                        jac=lambda f: 2 * f, method="SLSQP", bounds=list(zip(lo, hi, strict=True)),
                        constraints=[{"type": "eq", "fun": lambda f, tg=target: t_mat @ f - tg}],
                        options={"ftol": 1e-14, "maxiter": 500})
-        if ref.success:
-            assert result.thrust_n @ result.thrust_n <= ref.fun * (1 + 1e-6) + 1e-9
+        # whether SLSQP says it converged or not, a point of the box that makes the same wrench
+        # is a candidate: the minimum norm is no larger than its norm
+        if (np.all(ref.x >= lo - 1e-9) and np.all(ref.x <= hi + 1e-9)
+                and np.allclose(t_mat @ ref.x, target, atol=1e-6)):
+            compared += 1
+            assert ours <= ref.x @ ref.x * (1 + 1e-6) + 1e-9
+        if ref.success:  # and where SLSQP found the optimum, ours is that optimum
+            optimal += 1
+            assert ours == pytest.approx(ref.fun, rel=1e-6, abs=1e-9)
+    # 40 of 40 compared and 31 optima on this seed; SLSQP stops short of "success" on the rest
+    # ("positive directional derivative") within 1e-11 N of the wrench
+    assert compared == 40 and optimal >= 30
 
 
 def test_min_norm_inside_equals_pinv_when_pinv_fits(standard: Vehicle) -> None:

@@ -45,22 +45,40 @@ def test_off_by_default_and_the_frame_couples(standard: Vehicle) -> None:
     assert result.tau_achieved[K] != pytest.approx(0.0, abs=1e-3)
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(tau=wrench)
-def test_compensated_roll_is_what_was_asked_when_verticals_can(tau: list[float]) -> None:
-    size = max(1.0, max(map(abs, tau)))
-    for comp, plain in zip(COMPENSATED, PLAIN, strict=True):
-        with_c, without = comp.allocate(tau), plain.allocate(tau)
-        b = comp.vehicle.B
-        horizontals_k = float(b[K, HORIZONTAL] @ with_c.thrust_n[HORIZONTAL])
-        # The horizontal subsystem is first: compensation does not change it.
-        np.testing.assert_array_equal(with_c.thrust_n[HORIZONTAL], without.thrust_n[HORIZONTAL])
-        if with_c.subsystem_scales[1] == 1.0:
-            assert with_c.tau_achieved[K] == pytest.approx(tau[K], abs=1e-9 * size)
-            assert with_c.tau_feasible[K] == pytest.approx(tau[K], abs=1e-9 * size)
-        if without.subsystem_scales[1] == 1.0:
-            assert without.tau_achieved[K] - tau[K] == pytest.approx(horizontals_k,
-                                                                     abs=1e-9 * size)
+# Half the examples ask the verticals for no more than they have (|Z| <= 30 N, |K| <= 1.5 N·m
+# beside the horizontals' roll), so that the claims made at a vertical scale of 1 are tested.
+within_verticals = st.tuples(moderate, moderate, st.floats(-30.0, 30.0), st.floats(-1.5, 1.5),
+                             moderate, moderate).map(list)
+
+
+def test_compensated_roll_is_what_was_asked_when_verticals_can() -> None:
+    checked = {"compensated": 0, "plain": 0, "examples": 0}
+
+    @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+    @given(tau=st.one_of(wrench, within_verticals))
+    def check(tau: list[float]) -> None:
+        checked["examples"] += 1
+        size = max(1.0, max(map(abs, tau)))
+        for comp, plain in zip(COMPENSATED, PLAIN, strict=True):
+            with_c, without = comp.allocate(tau), plain.allocate(tau)
+            b = comp.vehicle.B
+            horizontals_k = float(b[K, HORIZONTAL] @ with_c.thrust_n[HORIZONTAL])
+            # The horizontal subsystem is first: compensation does not change it.
+            np.testing.assert_array_equal(with_c.thrust_n[HORIZONTAL],
+                                          without.thrust_n[HORIZONTAL])
+            if with_c.subsystem_scales[1] == 1.0:
+                checked["compensated"] += 1
+                assert with_c.tau_achieved[K] == pytest.approx(tau[K], abs=1e-9 * size)
+                assert with_c.tau_feasible[K] == pytest.approx(tau[K], abs=1e-9 * size)
+            if without.subsystem_scales[1] == 1.0:
+                checked["plain"] += 1
+                assert without.tau_achieved[K] - tau[K] == pytest.approx(horizontals_k,
+                                                                         abs=1e-9 * size)
+
+    check()
+    # six modes per example; the verticals give all of it in well over a third of the cases
+    cases = 6 * checked["examples"]
+    assert checked["compensated"] >= cases // 3 and checked["plain"] >= cases // 3, (checked, cases)
 
 
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.spatial import ConvexHull
 
 from allocator import Allocator, load_vehicle
 from allocator.envelope import hull_2d, summarize, zonogon, zonotope_faces
@@ -49,6 +51,13 @@ def test_summary_of_the_standard_vehicle() -> None:
     want_max = float(np.sum(np.where(t_z > 0, hi, lo) * t_z))
     assert env.max["Z"] == pytest.approx(want_max, rel=1e-9)
     assert env.min["Z"] < 0 < env.max["Z"]
-    assert 0 < env.octahedron_fraction <= 1 or math.isnan(env.octahedron_fraction)
+    # the fraction against an independent area: scipy's hull of every corner of the thrust box
+    # (2^n combinations of the bounds) mapped through T, beside Garus' diamond 2·tau_Z·tau_K
+    corners = np.array(list(itertools.product(*zip(lo, hi, strict=True))))
+    attainable = ConvexHull(corners @ vehicle.subsystem_matrix(k).T).volume
+    diamond = 2.0 * math.prod(env.garus_tau_max.values())
+    assert len(env.garus_tau_max) == 2
+    assert env.octahedron_fraction == pytest.approx(diamond / attainable, rel=1e-9)
+    assert 0.0 < env.octahedron_fraction <= 1.0  # NaN fails here: the subsystem is not flat
     assert env.condition >= 1.0
     assert env.garus_tau_max["Z"] <= min(env.max["Z"], -env.min["Z"]) + 1e-9

@@ -69,9 +69,19 @@ def test_live_scale() -> None:
     assert m.wrench(1000, 0, 500, 0)[0] == pytest.approx(25.0)
 
 
-@given(st.integers(-32768, 32767), st.floats(0, 0.5), st.floats(0, 1))
-def test_normalised_output_bounded(raw: int, deadzone: float, expo: float) -> None:
+raw_axis = st.integers(-32768, 32767)
+
+
+@given(raw_axis, raw_axis, raw_axis, raw_axis, raw_axis, raw_axis, st.floats(0, 0.5),
+       st.floats(0, 1))
+def test_normalised_output_bounded_and_each_axis_its_own(
+        x: int, y: int, z: int, r: int, s: int, t: int, deadzone: float, expo: float) -> None:
     m = mapper()
     m.deadzone, m.expo = deadzone, expo
-    tau = m.wrench(raw, raw, raw, raw)
+    tau = m.wrench(x, y, z, r, s, t, enabled_extensions=0b11).copy()
     assert np.all(np.abs(tau) <= np.asarray(FULL) + 1e-9)
+    # one value per axis: each DOF follows its own stick alone, whatever the others do
+    alone = [m.wrench(x, 0, 500, 0)[0], m.wrench(0, y, 500, 0)[1], m.wrench(0, 0, z, 0)[2],
+             m.wrench(0, 0, 500, 0, 0, t, 0b11)[3], m.wrench(0, 0, 500, 0, s, 0, 0b11)[4],
+             m.wrench(0, 0, 500, r)[5]]
+    np.testing.assert_allclose(tau, alone, rtol=0, atol=1e-12)
