@@ -40,12 +40,24 @@ set -eu
 for f in /opt/rov-thrust-allocator/config/*; do
     [ -e "/config/${f##*/}" ] || cp "$f" /config/
 done
+drop=""
 if [ "$(id -u)" = 0 ]; then
     chown -R rovalloc:rovalloc /config
-    exec setpriv --reuid=rovalloc --regid=rovalloc --init-groups -- "$@"
+    drop="setpriv --reuid=rovalloc --regid=rovalloc --init-groups --"
 fi
-exec "$@"
+# The vehicle's page (docs/web.md) in its own process beside the daemon, a ground station on
+# the daemon's socket; BlueOS's helper finds it on ROVALLOC_WEB_PORT and reads its
+# /register_service. ROVALLOC_WEB_PORT empty: no page.
+case "$*" in
+    "rovalloc run "*) if [ -n "${ROVALLOC_WEB_PORT:-}" ]; then
+        $drop rovalloc web --config /config/daemon.yaml --daemon udpout:127.0.0.1:14560 \
+            --listen "0.0.0.0:${ROVALLOC_WEB_PORT}" --status-file /config/status.json \
+            ${ROVALLOC_WEB_ARGS:-} &
+    fi ;;
+esac
+exec $drop "$@"
 EOF
+ENV ROVALLOC_WEB_PORT=9170
 
 VOLUME ["/config"]
 # Healthy while the daemon rewrites its status file (every second).

@@ -22,13 +22,14 @@ from pathlib import Path
 from typing import Any
 
 from mavlink_bridge import mavlink2
+from service import version
 from service.daemon.dive_log import dive_files
 from service.daemon.live_view import LiveSample
 from service.daemon.motor_test import MAX_DURATION_S
 from service.web.http import Request, Response, json_nulls, json_response
 from service.web.link import DaemonLink
 
-__all__ = ["WebApp", "WebSettings"]
+__all__ = ["WebApp", "WebSettings", "register_service"]
 
 _STATIC = {"/": ("index.html", "text/html; charset=utf-8"),
            "/app.js": ("app.js", "text/javascript; charset=utf-8"),
@@ -47,6 +48,16 @@ class WebSettings:
     token: str | None = None
     allow_motor_test: bool = True
     allow_apply: bool = True
+
+
+def register_service() -> dict[str, Any]:
+    """What BlueOS's helper reads from every port it finds listening (``GET /register_service``,
+    the fields of BlueOS's ``ServiceMetadata``): the menu entry of the page. Every URL of the
+    page is relative, so BlueOS may serve it under its own path (``works_in_relative_paths``)."""
+    return {"name": "ROV thrust allocator", "description": "Live allocation, tuning, the vehicle, "
+            "autopilot set-up, thruster test and dive log of rov-thrust-allocator",
+            "icon": "mdi-fan", "company": "rov-thrust-allocator", "version": version(),
+            "webpage": "", "api": "", "new_page": False, "works_in_relative_paths": True}
 
 
 def _error(status: int, text: str) -> Response:
@@ -78,6 +89,8 @@ class WebApp:
             name, content_type = _STATIC[request.path]
             body = resources.files("service.web").joinpath("static", name).read_bytes()
             return Response(200, body, content_type, {"Cache-Control": "no-cache"})
+        if request.path == "/register_service" and request.method == "GET":
+            return json_response(register_service())
         if not request.path.startswith("/api/"):
             return _error(404, f"no page {request.path[:80]}")
         token = self.settings.token

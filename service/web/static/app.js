@@ -23,6 +23,8 @@ async function apiJson(path, options) {
 }
 const $ = (id) => document.getElementById(id);
 const fmt = (v, d = 1) => (v === null || v === undefined || Number.isNaN(v)) ? "–" : Number(v).toFixed(d);
+const num = (v) => Number(Number(v).toPrecision(6));  // REAL32 on the wire: 6 digits are true
+let paramValues = {};
 const deg = (rad) => rad === null || rad === undefined ? null : ((rad * 180 / Math.PI) % 360 + 360) % 360;
 function el(tag, attrs = {}, text) {
   const e = document.createElement(tag);
@@ -147,7 +149,7 @@ setInterval(pollStatus, 1000);
 
 // ---------------------------------------------------------------- tuning
 async function loadParams() {
-  const values = (await apiJson("api/params")).values || {};
+  const values = paramValues = (await apiJson("api/params")).values || {};
   const box = $("params");
   if (!box.dataset.built) {
     box.dataset.built = "1";
@@ -158,7 +160,7 @@ async function loadParams() {
       for (const e of entries) {
         const tr = el("tr");
         tr.innerHTML = `<th>${e.name}</th><td><input id="p-${e.name}" type="number" step="any" min="${e.min}" max="${e.max}"></td>` +
-          `<td>${e.units || ""}</td><td>[${e.min}, ${e.max}]</td><td><button data-name="${e.name}">Set</button></td>` +
+          `<td>${e.units || ""}</td><td>[${num(e.min)}, ${num(e.max)}]</td><td><button data-name="${e.name}">Set</button></td>` +
           `<td id="ps-${e.name}"></td><td class="desc">${e.longDesc}</td>`;
         table.appendChild(tr);
       }
@@ -166,15 +168,19 @@ async function loadParams() {
     }
     box.addEventListener("click", (ev) => { if (ev.target.dataset.name) setParam(ev.target.dataset.name); });
   }
-  for (const [name, v] of Object.entries(values)) { const i = $("p-" + name); if (i && document.activeElement !== i) i.value = v; }
+  for (const [name, v] of Object.entries(values)) { const i = $("p-" + name); if (i && document.activeElement !== i) i.value = num(v); }
 }
 async function setParam(name) {
   const input = $("p-" + name), status = $("ps-" + name);
   const value = Number(input.value);
   status.textContent = "sent…"; status.className = "";
   const r = await apiJson("api/params", {method: "POST", body: JSON.stringify({name, value})});
-  if (r.ok) { status.textContent = "done: " + r.value; status.className = "good"; }
-  else { status.textContent = "refused: " + (r.reason || r.error); status.className = "bad"; if (r.value !== undefined) input.value = r.value; }
+  if (r.ok) { status.textContent = "done: " + num(r.value); status.className = "good"; paramValues[name] = r.value; }
+  else {
+    status.textContent = "refused: " + (r.reason || r.error); status.className = "bad";
+    const held = r.value !== undefined ? r.value : paramValues[name];  // what the daemon holds
+    if (held !== undefined) input.value = num(held);
+  }
   $("param-result").textContent = `${name}: ${status.textContent}`;
 }
 

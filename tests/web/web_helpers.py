@@ -1,0 +1,77 @@
+"""The page's test helpers: the running pieces, `rovalloc web`'s command line and process."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from demo.stack import LoopbackStack
+from tests.e2e.e2e_helpers import drain
+from tests.support.procs import MavPeer
+
+__all__ = ["SCREENSHOTS", "WebStack", "start_web", "stop_web", "web_argv"]
+
+SCREENSHOTS = Path(__file__).resolve().parents[2] / "docs" / "images"
+
+
+@dataclass
+class WebStack:
+    """The running pieces: the stack, the page's URL, a ground-station peer, the browser page."""
+
+    stack: LoopbackStack
+    url: str
+    web: subprocess.Popen[str]
+    gcs: MavPeer
+    page: Any
+
+    def hello(self) -> None:
+        """A HEARTBEAT of the ground-station peer (the daemon forgets a peer silent for 10 s)
+        and whatever it had queued discarded."""
+        self.gcs.send(self.gcs.mav.heartbeat_encode(6, 8, 0, 0, 4))
+        drain(self.gcs)
+
+    def view(self, name: str) -> None:
+        """Open one of the page's views (its tab)."""
+        self.page.click(f"nav button[data-view={name}]")
+
+    def shot(self, name: str) -> None:
+        """Screenshot of the page as it is, into docs/images/web-<name>.png."""
+        SCREENSHOTS.mkdir(parents=True, exist_ok=True)
+        self.page.screenshot(path=str(SCREENSHOTS / f"web-{name}.png"), full_page=True)
+
+
+def web_argv(config_path: Path, gcs_address: tuple[str, int], status_path: Path,
+             autopilot_port: int | None = None, *extra: str) -> list[str]:
+    """`rovalloc web` against a daemon's ground-station link, on a port the OS picks."""
+    host, port = gcs_address
+    argv = [sys.executable, "-m", "service.cli.main", "web", "--config", str(config_path),
+            "--daemon", f"udpout:{host}:{port}", "--listen", "127.0.0.1:0",
+            "--status-file", str(status_path), "--log-level", "WARNING", *extra]
+    if autopilot_port is not None:
+        argv += ["--autopilot", f"udpout:127.0.0.1:{autopilot_port}"]
+    return argv
+
+
+def start_web(argv: list[str], cwd: Path) -> tuple[subprocess.Popen[str], str]:
+    """Start the page's process; (process, its URL) once it prints its address."""
+    web = subprocess.Popen(argv, stdout=subprocess.PIPE, text=True, cwd=cwd,
+                           env=LoopbackStack._child_env())
+    assert web.stdout is not None
+    line = web.stdout.readline()
+    if "serving" not in line:
+        web.kill()
+        raise AssertionError(f"rovalloc web did not start: {line!r}")
+    return web, line.split()[-1]
+
+
+def stop_web(web: subprocess.Popen[str]) -> None:
+    """SIGTERM, then SIGKILL after 5 s."""
+    web.terminate()
+    try:
+        web.wait(5)
+    except subprocess.TimeoutExpired:
+        web.kill()
+        web.wait()
