@@ -29,3 +29,18 @@ def random_wrenches(rng: np.random.Generator, count: int) -> npt.NDArray[np.floa
     tau = rng.normal(size=(count, 6)) * np.array([60, 60, 60, 8, 8, 12])
     tau[rng.random((count, 6)) < 0.25] = 0.0
     return np.asarray(tau * 10.0 ** rng.uniform(-2, 3, size=(count, 1)), dtype=float)
+
+
+def wrench_of(r_b_m: npt.NDArray[np.float64], d_b: npt.NDArray[np.float64],
+              thrust_n: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """The body wrench [X, Y, Z, K, M, N] of thrusts f_j (N) pushing along d_j at r_j (m), summed
+    thruster by thruster with the moment r × d written out (Fossen 2011, ch. 11.2): no B."""
+    tau = np.zeros(6)
+    for r, d, f in zip(np.asarray(r_b_m, float), np.asarray(d_b, float),
+                       np.asarray(thrust_n, float), strict=True):
+        force = f * d
+        tau[:3] += force
+        tau[3] += r[1] * force[2] - r[2] * force[1]
+        tau[4] += r[2] * force[0] - r[0] * force[2]
+        tau[5] += r[0] * force[1] - r[1] * force[0]
+    return tau

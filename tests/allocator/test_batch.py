@@ -22,7 +22,7 @@ from allocator import (
 )
 from allocator.allocator import FLUSH_TO_ZERO
 from allocator.batch import CHUNK_ROWS
-from tests.allocator.oracle import random_wrenches
+from tests.allocator.oracle import random_wrenches, wrench_of
 from tests.support.vehicles import HEAVY_YAML, STANDARD_YAML
 
 MODES = list(itertools.product(Feasibility, Distribution))
@@ -154,7 +154,14 @@ def test_batch_invariants(tau: np.ndarray) -> None:
         result = alloc.allocate_batch(tau)
         f = result.thrust_n
         assert np.all(f <= alloc.f_max_n) and np.all(f >= alloc.f_min_n)
-        np.testing.assert_array_equal(result.tau_achieved, f @ alloc.vehicle.B.T)
+        # row by row, what the thrusters make by the geometry (not by B), and what the per-call
+        # path gives (itself held to the plain-Python reference path in test_reference_path.py)
+        thrusters = alloc.vehicle.thrusters
+        r_b, d_b = np.array([t.r_b_m for t in thrusters]), np.array([t.d_b for t in thrusters])
+        for i in range(len(tau)):
+            np.testing.assert_allclose(result.tau_achieved[i], wrench_of(r_b, d_b, f[i]),
+                                       rtol=0, atol=1e-9)
+        _assert_rows_match(alloc, tau)
         assert np.all((result.scale >= 0.0) & (result.scale <= 1.0))
         assert np.all(result.pwm_us >= alloc.vehicle.pwm_min_us)
         assert np.all(result.pwm_us <= alloc.vehicle.pwm_max_us)

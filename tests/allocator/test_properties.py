@@ -19,6 +19,7 @@ from allocator import (
     Vehicle,
 )
 from allocator.allocator import FLUSH_TO_ZERO
+from tests.allocator.oracle import wrench_of
 from tests.support.vehicles import HEAVY_YAML, STANDARD_YAML
 
 MODES = list(itertools.product(Feasibility, Distribution))
@@ -40,7 +41,11 @@ def _check(alloc: Allocator, tau: list[float]) -> None:
     result = alloc.allocate(tau)
     f = result.thrust_n
     assert np.all(f <= alloc.f_max_n) and np.all(f >= alloc.f_min_n)
-    np.testing.assert_allclose(result.tau_achieved, alloc.vehicle.B @ f, rtol=0, atol=0)
+    # the wrench reported is the one the thrusters make, by the geometry and not by B
+    thrusters = alloc.vehicle.thrusters
+    geometric = wrench_of(np.array([t.r_b_m for t in thrusters]),
+                          np.array([t.d_b for t in thrusters]), f)
+    np.testing.assert_allclose(result.tau_achieved, geometric, rtol=0, atol=1e-9)
     assert 0.0 <= result.scale <= 1.0
     tau_arr = result.tau_demanded
     np.testing.assert_array_equal(tau_arr, [0.0 if abs(x) < FLUSH_TO_ZERO else x for x in tau])
@@ -60,6 +65,12 @@ def _check(alloc: Allocator, tau: list[float]) -> None:
         p = produced / max(np.abs(produced).max(), 1e-300)
         cosine = float(u @ p) / (np.linalg.norm(u) * np.linalg.norm(p))
         assert cosine >= 1.0 - 1e-9, (tau, k, cosine)
+        # and as much of it as the reported scale says, on the subsystem's own thrusters
+        wanted = scale * demand
+        size = float(np.abs(wanted).max())
+        np.testing.assert_allclose(produced / size, wanted / size, rtol=0, atol=1e-9)
+        if alloc.direction_policy is DirectionPolicy.WHOLE_WRENCH:
+            assert scale == pytest.approx(result.scale, rel=1e-12, abs=0.0)
     assert result.pwm_us.min() >= alloc.vehicle.pwm_min_us
     assert result.pwm_us.max() <= alloc.vehicle.pwm_max_us
 
