@@ -1,13 +1,15 @@
-"""Dive log: every armed period recorded as one compact CSV, beside the status file.
+"""Dive log: every armed period recorded as one compact CSV and a MAVLink telemetry log.
 
 Each dive is ``dives/dive-<UTC start>.csv`` in the status file's folder (no status file: no
-log). While armed, a row is taken at `SAMPLE_HZ` from the command in force and the assists'
-estimate: time, mode, sticks, the demanded, feasible and achieved wrenches, the scales,
-every thruster's thrust and PWM, depth, heading, the supply voltage. Rows are kept in memory
-and appended to the file by a worker thread once a second and at disarm: the thrust path
-never waits for the disk. Disk use is bounded: after each dive the oldest files go first
-until at most `MAX_DIVES` files and `MAX_TOTAL_BYTES` remain, and a dive stops growing at
-`MAX_DIVE_BYTES` (the rest of it is not recorded, and its last row says so).
+log), with ``dive-<UTC start>.tlog`` beside it (`service.daemon.dive_tlog`: the same samples
+as MAVLink frames, for MAVExplorer or UAV Log Viewer). While armed, a row is taken at
+`SAMPLE_HZ` from the command in force and the assists' estimate: time, mode, sticks, the
+demanded, feasible and achieved wrenches, the scales, every thruster's thrust and PWM, depth,
+heading, the supply voltage. Rows are kept in memory and appended to the files by a worker
+thread once a second and at disarm: the thrust path never waits for the disk. Disk use is
+bounded: after each dive the oldest dives go first until at most `MAX_DIVES` dives and
+`MAX_TOTAL_BYTES` remain, and a dive stops growing at `MAX_DIVE_BYTES` in either file (the
+rest of it is not recorded, and the CSV's last row says so).
 """
 
 from __future__ import annotations
@@ -20,6 +22,8 @@ from pathlib import Path
 from typing import Any
 
 from allocator import DOF_NAMES
+from service.daemon.dive_tlog import TlogEncoder
+from service.daemon.live_view import daemon_live_message
 
 __all__ = ["MAX_DIVES", "MAX_TOTAL_BYTES", "SAMPLE_HZ", "DiveRecorder", "dive_files",
            "dive_loop"]
@@ -64,6 +68,8 @@ class DiveRecorder:
         self.path: Path | None = None
         self.rows: list[str] = []
         self.bytes = 0
+        self.tlog: list[bytes] = []
+        self.tlog_bytes = 0
         self.start_s = 0.0
         self.full = False
         self.dives = 0
@@ -75,6 +81,8 @@ class DiveRecorder:
         self.path = self.folder / f"dive-{stamp}.csv"
         self.rows = [self.header]
         self.bytes = len(self.header)
+        self.tlog = []
+        self.tlog_bytes = 0
         self.start_s = now_s
         self.full = False
         self.dives += 1
@@ -100,21 +108,32 @@ class DiveRecorder:
         self.rows.append(row)
         self.bytes += len(row)
 
-    def take(self) -> tuple[Path | None, list[str]]:
-        """The rows not yet written and their file (the loop hands them to `write`)."""
+    def sample_tlog(self, records: bytes) -> None:
+        """The same sample's telemetry-log records (`TlogEncoder.sample`)."""
+        if self.path is None or self.full or self.tlog_bytes + len(records) > MAX_DIVE_BYTES:
+            return
+        self.tlog.append(records)
+        self.tlog_bytes += len(records)
+
+    def take(self) -> tuple[Path | None, list[str], bytes]:
+        """The rows and records not yet written and their CSV file (for `write`)."""
         rows, self.rows = self.rows, []
-        return self.path, rows
+        records, self.tlog = b"".join(self.tlog), []
+        return self.path, rows, records
 
     def end(self) -> None:
         """The dive is over (disarmed)."""
         self.path = None
 
-    def write(self, path: Path, rows: list[str]) -> None:
-        """Append rows to a dive file (worker thread)."""
+    def write(self, path: Path, rows: list[str], records: bytes = b"") -> None:
+        """Append rows to a dive's CSV and records to its tlog (worker thread)."""
         try:
             self.folder.mkdir(parents=True, exist_ok=True)
             with path.open("a", encoding="utf-8") as out:
                 out.write("".join(rows))
+            if records:
+                with path.with_suffix(".tlog").open("ab") as log:
+                    log.write(records)
         except OSError as exc:
             self.write_errors += 1
             _log.warning("dive log: cannot write %s: %s", path, exc)
@@ -122,15 +141,23 @@ class DiveRecorder:
     def prune(self) -> None:
         """Oldest dives out until the bounds hold (worker thread)."""
         files = dive_files(self.folder)
-        sizes = {p: p.stat().st_size for p in files}
+        sizes = {p: p.stat().st_size + _size(p.with_suffix(".tlog")) for p in files}
         total = sum(sizes.values())
         while files and (len(files) > MAX_DIVES or total > MAX_TOTAL_BYTES):
             oldest = files.pop(0)
             total -= sizes[oldest]
             try:
                 oldest.unlink()
+                oldest.with_suffix(".tlog").unlink(missing_ok=True)
             except OSError as exc:
                 _log.warning("dive log: cannot remove %s: %s", oldest, exc)
+
+
+def _size(path: Path) -> int:
+    try:
+        return path.stat().st_size
+    except OSError:
+        return 0
 
 
 async def dive_loop(daemon: Any) -> None:
@@ -138,19 +165,21 @@ async def dive_loop(daemon: Any) -> None:
     status_file = daemon.config.telemetry.status_file
     if status_file is None:
         return
-    control = daemon.control
     recorder = DiveRecorder(Path(status_file).parent / "dives", daemon.vehicle.n_thrusters,
                             len(daemon.vehicle.subsystems))
-    period_s = 1.0 / SAMPLE_HZ
+    tlog = TlogEncoder(daemon.system_id, daemon.component_id,
+                       [t.channel for t in daemon.vehicle.thrusters])
     try:
-        await _record(control, recorder, period_s)
+        await _record(daemon, recorder, tlog, 1.0 / SAMPLE_HZ)
     finally:
-        path, rows = recorder.take()  # the daemon is stopping: the dive's last second
+        path, rows, records = recorder.take()  # the daemon is stopping: the dive's last second
         if path is not None and rows:
-            recorder.write(path, rows)
+            recorder.write(path, rows, records)
 
 
-async def _record(control: Any, recorder: DiveRecorder, period_s: float) -> None:
+async def _record(daemon: Any, recorder: DiveRecorder, tlog: TlogEncoder,
+                  period_s: float) -> None:
+    control = daemon.control
     next_flush_s = time.monotonic() + _FLUSH_S
     while True:
         await asyncio.sleep(period_s)
@@ -165,16 +194,20 @@ async def _record(control: Any, recorder: DiveRecorder, period_s: float) -> None
             assists = control.assists
             snap = assists.estimate.snapshot(now_s)
             s = assists.sticks
-            recorder.sample(now_s, int(assists.mode), (s.forward, s.lateral, s.throttle, s.yaw),
-                            control.command, snap.depth_m,
-                            None if snap.attitude is None else snap.attitude.yaw_rad,
-                            control.battery.in_use_v)
+            sticks = (s.forward, s.lateral, s.throttle, s.yaw)
+            heading = None if snap.attitude is None else snap.attitude.yaw_rad
+            recorder.sample(now_s, int(assists.mode), sticks, control.command, snap.depth_m,
+                            heading, control.battery.in_use_v)
+            recorder.sample_tlog(tlog.sample(
+                now_s, command=control.command, live=daemon_live_message(daemon, now_s),
+                mode=int(assists.mode), armed=True, sticks=sticks, depth_m=snap.depth_m,
+                heading_rad=heading, supply_v=control.battery.in_use_v))
         else:
             recorder.end()
         if not armed or now_s >= next_flush_s:
             next_flush_s = now_s + _FLUSH_S
-            _, rows = recorder.take()
+            _, rows, records = recorder.take()
             if rows:
-                await asyncio.to_thread(recorder.write, path, rows)
+                await asyncio.to_thread(recorder.write, path, rows, records)
             if not armed:
                 await asyncio.to_thread(recorder.prune)

@@ -277,15 +277,21 @@ class WebApp:
         folder = self._dive_dir()
         if folder is None:
             return []
-        return [{"name": p.name, "bytes": p.stat().st_size, "mtime": p.stat().st_mtime}
-                for p in reversed(dive_files(folder))]
+        out = []
+        for path in reversed(dive_files(folder)):
+            tlog = path.with_suffix(".tlog")
+            out.append({"name": path.name, "bytes": path.stat().st_size,
+                        "mtime": path.stat().st_mtime,
+                        "tlog": tlog.name if tlog.is_file() else None})
+        return out
 
     def dive_file(self, name: str) -> Response:
-        """One dive's CSV (a download)."""
+        """One dive's CSV or telemetry log (a download); only names the log lists."""
         folder = self._dive_dir()
-        if folder is None or name not in {p.name for p in dive_files(folder)}:
+        known = {n for d in self.dives() for n in (d["name"], d["tlog"]) if n}
+        if folder is None or name not in known:
             return _error(404, f"no dive {name[:60]!r}")
         body = (folder / name).read_bytes()
-        return Response(200, body, "text/csv; charset=utf-8",
-                        {"Content-Disposition": f'attachment; filename="{name}"'})
+        kind = "text/csv; charset=utf-8" if name.endswith(".csv") else "application/octet-stream"
+        return Response(200, body, kind, {"Content-Disposition": f'attachment; filename="{name}"'})
 

@@ -15,6 +15,8 @@ import urllib.request
 from pathlib import Path
 from typing import Any
 
+from pymavlink import mavutil
+
 from tests.e2e.e2e_helpers import arm
 from tests.support.procs import manual_control, statustexts
 from tests.web.web_helpers import WebStack
@@ -102,7 +104,8 @@ def test_parameter_round_trips_and_out_of_range_is_refused(web_stack: WebStack) 
     page.wait_for_function(
         "document.getElementById('ps-THR5_ENABLE').textContent.startsWith('done')")
     assert "THR6_ENABLE: subsystem vertical would have no thruster" in refused, refused
-    web_stack.shot("tuning")
+    page.evaluate("document.getElementById('ps-THR6_ENABLE').scrollIntoView()")
+    web_stack.shot("tuning", full_page=False)  # the thruster group and both refusals' words
     # malformed requests: a clear answer
     status, body = _post(web_stack.url + "api/params", b"{not json")
     assert status == 400 and "not JSON" in body["error"]
@@ -174,6 +177,11 @@ def test_thruster_test_moves_one_thruster_for_at_most_two_seconds(web_stack: Web
     span_s = moved[-1] - moved[0]
     assert 1.5 <= span_s <= 2.0 + 0.1, f"{span_s:.2f} s"  # one telemetry period of slack
     web_stack.shot("thruster-test")
+    # a reversed propeller is fixed from here: MOT3_DIR flipped, confirmed by the daemon, back
+    for expected in ("-1", "1"):
+        page.click("#test-flip")
+        page.wait_for_function("document.getElementById('test-result').textContent"
+                               f".includes('MOT3_DIR is now {expected} ')")
     print(f"thruster test: output 3 moved for {span_s:.2f} s")
 
 
@@ -219,5 +227,14 @@ def test_refused_while_armed_and_the_dive_is_logged(web_stack: WebStack) -> None
     assert len(rows) >= 10
     forward = lines[0].split(",").index("stick_forward")
     assert any(abs(float(r[forward]) - 0.5) < 1e-6 for r in rows)
+    # the same dive as a MAVLink telemetry log, which pymavlink (MAVExplorer's reader) opens
+    with page.expect_download() as info:
+        page.click("a.dive-tlog")
+    log = mavutil.mavlink_connection(str(info.value.path()))
+    kinds: dict[str, int] = {}
+    while (msg := log.recv_match()) is not None:
+        kinds[msg.get_type()] = kinds.get(msg.get_type(), 0) + 1
+    assert kinds.get("SERVO_OUTPUT_RAW", 0) >= 10 and kinds.get("DEBUG_FLOAT_ARRAY", 0) >= 10
+    assert kinds.get("HEARTBEAT", 0) >= 1, kinds
     web_stack.shot("dives")
     assert not any("Thruster test: 3" in t for t in statustexts(gcs.collect(0.1)))

@@ -37,10 +37,10 @@ class WebStack:
         """Open one of the page's views (its tab)."""
         self.page.click(f"nav button[data-view={name}]")
 
-    def shot(self, name: str) -> None:
+    def shot(self, name: str, *, full_page: bool = True) -> None:
         """Screenshot of the page as it is, into docs/images/web-<name>.png."""
         SCREENSHOTS.mkdir(parents=True, exist_ok=True)
-        self.page.screenshot(path=str(SCREENSHOTS / f"web-{name}.png"), full_page=True)
+        self.page.screenshot(path=str(SCREENSHOTS / f"web-{name}.png"), full_page=full_page)
 
 
 def web_argv(config_path: Path, gcs_address: tuple[str, int], status_path: Path,

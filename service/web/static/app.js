@@ -256,8 +256,19 @@ function expectation() {
   const r = t.r_b_m, m = [r[1] * z - r[2] * y, r[2] * x - r[0] * z, r[0] * y - r[1] * x];
   if (Math.abs(m[2]) > 0.02) words.push(m[2] > 0 ? "nose turning to starboard" : "nose turning to port");
   $("test-expect").textContent = `Thruster ${t.number} (${t.name}, output ${t.channel}${t.reversed ? ", reversed" : ""}) should push the vehicle ${words.join(", ")}. ` +
-    `If it pushes the other way, its propeller or direction is wrong (set MOT${t.number}_DIR in Tuning); if another thruster turns, the outputs are swapped.`;
+    `If it pushes the other way, its propeller or direction is wrong (flip MOT${t.number}_DIR below); if another thruster turns, the outputs are swapped.`;
+  $("test-flip").textContent = `Flip MOT${t.number}_DIR`;
+  $("test-flip").dataset.name = `MOT${t.number}_DIR`;
 }
+$("test-flip").addEventListener("click", async () => {
+  const name = $("test-flip").dataset.name;
+  const values = (await apiJson("api/params")).values || {};
+  const now = values[name] === undefined ? 1 : values[name];
+  if (!confirm(`Set ${name} from ${num(now)} to ${num(-now)}? The thruster then pushes the other way for the same command.`)) return;
+  const r = await apiJson("api/params", {method: "POST", body: JSON.stringify({name, value: -now})});
+  $("test-result").textContent = r.ok ? `${name} is now ${num(r.value)} (the daemon confirmed it)` : "refused: " + (r.reason || r.error);
+  $("test-result").className = "note " + (r.ok ? "good" : "bad");
+});
 $("test-thruster").addEventListener("change", expectation);
 $("test-percent").addEventListener("input", expectation);
 $("test-run").addEventListener("click", async () => {
@@ -273,8 +284,9 @@ $("test-run").addEventListener("click", async () => {
 async function loadDives() {
   const r = await apiJson("api/dives");
   const rows = (r.dives || []).map((d) => `<tr><td style="text-align:left">${d.name}</td><td>${(d.bytes / 1024).toFixed(1)} KiB</td>` +
-    `<td><button data-plot="${d.name}">Plot</button></td><td><a class="dive-download" download="${d.name}" href="api/dives/${d.name}${token ? "?token=" + encodeURIComponent(token) : ""}">CSV</a></td></tr>`);
-  $("dives").innerHTML = "<tr><th>dive</th><th>size</th><th></th><th></th></tr>" + (rows.join("") || "<tr><td colspan=4>no dive recorded yet</td></tr>");
+    `<td><button data-plot="${d.name}">Plot</button></td><td><a class="dive-download" download="${d.name}" href="api/dives/${d.name}${token ? "?token=" + encodeURIComponent(token) : ""}">CSV</a></td>` +
+    `<td>${d.tlog ? `<a class="dive-tlog" download="${d.tlog}" href="api/dives/${d.tlog}${token ? "?token=" + encodeURIComponent(token) : ""}">MAVLink log (.tlog)</a>` : ""}</td></tr>`);
+  $("dives").innerHTML = "<tr><th>dive</th><th>size</th><th></th><th></th><th></th></tr>" + (rows.join("") || "<tr><td colspan=4>no dive recorded yet</td></tr>");
 }
 $("dives-refresh").addEventListener("click", loadDives);
 $("dives").addEventListener("click", async (ev) => {
