@@ -1,0 +1,181 @@
+"""Imports run one way, down: no cycle between subpackages, none between modules, beyond a listed
+allowance that may only shrink.
+
+The graph is read from the source (`ast`), not by importing it: every import a module makes
+when it runs, at its top or inside a function, except those under `if TYPE_CHECKING:` (they
+never run). An edge goes to the module imported (`from service.params import table` → the
+module `service.params.table`; `from service.params.table import Effect` → the same module). A
+cycle is a strongly connected component of more than one node. The cycles of today are listed in
+`MODULE_CYCLES` and `SUBPACKAGE_CYCLES`: the test fails when a cycle appears that is not inside
+one of them, or one of them takes in another member. Remove an entry (or a member of one) when
+its cycle is gone.
+"""
+
+from __future__ import annotations
+
+import ast
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[2]
+PACKAGES = ("allocator", "mavlink_bridge", "service", "simulator", "demo")
+
+# Cycles between modules: none today, so none is allowed.
+MODULE_CYCLES: tuple[frozenset[str], ...] = ()
+# Cycles between subpackages (a folder one level down: service.daemon, service.params, ...; a
+# package's own top-level modules count as the package, e.g. simulator.params as `simulator`),
+# each with the imports that close it today. A cycle may lose members, never gain one.
+SUBPACKAGE_CYCLES: tuple[frozenset[str], ...] = (
+    # service.autopilot.link imports service.daemon.buttons and .control, while
+    # service.daemon.daemon imports service.autopilot.link and .preflight
+    frozenset({"service.autopilot", "service.daemon"}),
+    # service.config.daemon_config / .declare / .pilot_controls import service.params
+    # (failsafe_params, ranges) and service.pilot.buttons; service.pilot.mapping and
+    # service.params.metadata (inside specs_for) import service.config.daemon_config;
+    # service.config.reference imports service.mqtt.config, which imports service.config.declare;
+    # service.mqtt.link / .messages import service.params.registry; service.params.table and
+    # .slew_params import service.pilot (gain, shaping)
+    frozenset({"service.config", "service.mqtt", "service.params", "service.pilot"}),
+    # simulator (autopilot, ardusub_setup, cli, sim_file, __init__) imports simulator.ardusub,
+    # whose params, script and vehicle modules import simulator.params; simulator.ardusub_setup
+    # imports simulator.ftp, whose filesystem imports simulator.errors
+    frozenset({"simulator", "simulator.ardusub", "simulator.ftp"}),
+)
+
+
+def _modules() -> dict[str, Path]:
+    found: dict[str, Path] = {}
+    for package in PACKAGES:
+        for path in sorted((REPO / package).rglob("*.py")):
+            parts = list(path.relative_to(REPO).with_suffix("").parts)
+            if parts[-1] == "__init__":
+                parts = parts[:-1]
+            found[".".join(parts)] = path
+    return found
+
+
+def _is_type_checking(test: ast.expr) -> bool:
+    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
+        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
+
+
+def _imported(tree: ast.AST, module: str, is_package: bool, modules: Iterable[str]
+              ) -> set[str]:
+    """The project modules a module imports when it runs (relative imports resolved)."""
+    known = set(modules)
+    found: set[str] = set()
+    stack: list[ast.AST] = [tree]
+    while stack:
+        node = stack.pop()
+        if isinstance(node, ast.If) and _is_type_checking(node.test):
+            stack.extend(node.orelse)
+            continue
+        if isinstance(node, ast.Import):
+            found.update(alias.name for alias in node.names if alias.name in known)
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                parts = module.split(".")
+                anchor = parts[: len(parts) - node.level + (1 if is_package else 0)]
+                base = ".".join([*anchor, base] if base else anchor)
+            for alias in node.names:
+                # `from a.b import c`: the module a.b.c when there is one, else a.b
+                target = f"{base}.{alias.name}"
+                found.add(target if target in known else base)
+        stack.extend(ast.iter_child_nodes(node))
+    return {m for m in found if m in known and m != module}
+
+
+def import_graph() -> dict[str, set[str]]:
+    """Module → the project modules it imports."""
+    modules = _modules()
+    return {name: _imported(ast.parse(path.read_text(encoding="utf-8")), name,
+                            path.name == "__init__.py", modules)
+            for name, path in modules.items()}
+
+
+def cycles(graph: Mapping[str, Iterable[str]]) -> list[frozenset[str]]:
+    """The strongly connected components with more than one node (Tarjan, iterative)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    on_stack: set[str] = set()
+    stack: list[str] = []
+    found: list[frozenset[str]] = []
+    counter = 0
+    for root in sorted(graph):
+        if root in index:
+            continue
+        work = [(root, iter(sorted(graph.get(root, ()))))]
+        index[root] = low[root] = counter
+        counter += 1
+        stack.append(root)
+        on_stack.add(root)
+        while work:
+            node, children = work[-1]
+            advanced = False
+            for child in children:
+                if child not in index:
+                    index[child] = low[child] = counter
+                    counter += 1
+                    stack.append(child)
+                    on_stack.add(child)
+                    work.append((child, iter(sorted(graph.get(child, ())))))
+                    advanced = True
+                    break
+                if child in on_stack:
+                    low[node] = min(low[node], index[child])
+            if advanced:
+                continue
+            work.pop()
+            if work:
+                parent = work[-1][0]
+                low[parent] = min(low[parent], low[node])
+            if low[node] == index[node]:
+                component = set()
+                while True:
+                    member = stack.pop()
+                    on_stack.discard(member)
+                    component.add(member)
+                    if member == node:
+                        break
+                if len(component) > 1:
+                    found.append(frozenset(component))
+    return sorted(found, key=sorted)
+
+
+def subpackage_of(module: str) -> str:
+    """The folder a module lives in, one level below the top: `service.daemon.control` →
+    `service.daemon`, `service.errors` → `service`, `allocator.sequence` → `allocator`."""
+    parts = module.split(".")
+    if len(parts) >= 2 and (REPO / parts[0] / parts[1]).is_dir():
+        return ".".join(parts[:2])
+    return parts[0]
+
+
+def _grown(found: list[frozenset[str]], allowed: tuple[frozenset[str], ...]) -> list[list[str]]:
+    return [sorted(c) for c in found if not any(c <= a for a in allowed)]
+
+
+def test_the_graph_sees_the_imports() -> None:
+    graph = import_graph()
+    assert "service.params.registry" in graph["service.params.table"]  # absolute, from-import
+    assert "service.assist" in graph["service.params.assist_params"]  # a package's __init__
+    assert not any(t.startswith(("service", "simulator")) for m, targets in graph.items()
+                   if m.startswith("allocator") for t in targets)  # the allocator stands alone
+    # the detector finds a planted cycle and nothing in a chain
+    assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [frozenset("abc")]
+    assert cycles({"a": {"b"}, "b": {"c"}, "c": set()}) == []
+
+
+def test_no_new_cycle_between_modules() -> None:
+    grown = _grown(cycles(import_graph()), MODULE_CYCLES)
+    assert not grown, f"import cycles between modules beyond the allowance: {grown}"
+
+
+def test_no_new_cycle_between_subpackages() -> None:
+    graph: dict[str, set[str]] = {}
+    for module, targets in import_graph().items():
+        graph.setdefault(subpackage_of(module), set()).update(
+            subpackage_of(t) for t in targets if subpackage_of(t) != subpackage_of(module))
+    grown = _grown(cycles(graph), SUBPACKAGE_CYCLES)
+    assert not grown, f"import cycles between subpackages beyond the allowance: {grown}"
