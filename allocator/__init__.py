@@ -2,7 +2,7 @@
 
 ``from allocator import Vehicle, Allocator``: load a vehicle YAML with :func:`load_vehicle`, build
 an :class:`Allocator` with the stage-1 and stage-2 methods, call :meth:`Allocator.allocate`
-(one wrench) or :meth:`Allocator.allocate_batch` (N wrenches, vectorised).
+(one wrench) or :meth:`Allocator.allocate_batch` (N wrenches, row by row).
 """
 
 from allocator.allocation import Allocation, BatchAllocation

@@ -281,11 +281,12 @@ class Allocator:
         return self._neutral_result
 
     def allocate_batch(self, tau: npt.ArrayLike) -> BatchAllocation:
-        """Allocate N wrenches at once (``tau`` of shape (N, 6), N·m and N), vectorised.
+        """Allocate N wrenches (``tau`` of shape (N, 6), N·m and N), one row at a time.
 
-        Row i is what :meth:`allocate` gives for ``tau[i]`` (to rounding; PWM and flags equal);
-        the same bounds guarantee holds. Raises :class:`AllocatorError` for a wrong shape or
-        any NaN/inf (naming the first bad row); the input is never modified.
+        Row i is what :meth:`allocate` gives for ``tau[i]``: each row runs through it
+        (``allocator.batch``), so the same bounds guarantee holds. Raises
+        :class:`AllocatorError` for a wrong shape or any NaN/inf (naming the first bad row);
+        the input is never modified.
         """
         if isinstance(tau, str | bytes):
             raise AllocatorError("wrenches are an (N, 6) array of numbers, not a string")
@@ -299,9 +300,4 @@ class Allocator:
         if bad.any():
             raise AllocatorError(f"wrench row {int(np.argmax(bad))} holds NaN or inf")
         t[np.abs(t) < FLUSH_TO_ZERO] = 0.0
-        result = allocate_rows(t, self._solvers, self._dofs, self._members, self._couplings,
-                               self.f_min_n, self.f_max_n, self._out.b, self._pwm,
-                               self.direction_policy)
-        if result.guard_rows:
-            self._report_bug(f"thrust outside its bounds in {result.guard_rows} batch rows")
-        return result.allocation
+        return allocate_rows(self._fast, t, self._out.b, len(self._solvers))

@@ -7,7 +7,7 @@ written in as literals (``repr`` of a float reads back the same float), the mode
 facets unrolled in ± pairs (one dot product serves a facet and its opposite), zero coefficients
 and unit weights dropped — and compiled with ``exec``, as ``dataclasses`` and ``namedtuple`` do.
 ``allocator.fast_path`` inlines the same lines into one whole-allocation function. Measured in
-bench/allocator.py; the batch path (``allocator.batch``) repeats the same order of operations.
+bench/allocator.py.
 """
 
 from __future__ import annotations

@@ -3,8 +3,7 @@
 The inverse thrust curve at the supply voltage (``CurveAtVoltage``'s forward and reverse tables)
 is laid out per thruster and per sign of thrust along ``d_b`` (a reversed thruster swaps the two
 branches), as segment starts, slopes and intercepts. One lookup is then a ``bisect`` and one
-multiply-add on plain floats, the same arithmetic as ``np.interp`` on the branch tables, so the
-per-call path and the batch path give bit-identical PWM.
+multiply-add on plain floats, the same arithmetic as ``np.interp`` on the branch tables.
 """
 
 from __future__ import annotations
@@ -12,15 +11,10 @@ from __future__ import annotations
 import bisect
 from collections.abc import Sequence
 
-import numpy as np
-import numpy.typing as npt
-
 from allocator.thruster_curve import ZERO_THRUST_N, CurveAtVoltage
 
 __all__ = ["PwmTable"]
 
-FloatArray = npt.NDArray[np.float64]
-IntArray = npt.NDArray[np.int64]
 # (segment starts, (slope, origin, intercept) per segment) of one branch; segment j covers
 # [starts[j], starts[j + 1]) and gives slope · (|f| - origin) + intercept.
 _Segments = tuple[tuple[float, ...], tuple[tuple[float, float, float], ...]]
@@ -89,22 +83,4 @@ class PwmTable:
                 out.append(round(k * (x - s) + c))
             else:
                 out.append(neutral)
-        return out
-
-    def pwm_batch(self, thrust_n: FloatArray) -> IntArray:
-        """PWM (N × n) for thrusts (N × n); the same numbers as :meth:`pwm_list` row by row."""
-        f = np.asarray(thrust_n, dtype=float)
-        out = np.full(f.shape, self.neutral_us, dtype=np.int64)
-        c = self.curve
-        tables = ((np.asarray(c.fwd_f), np.asarray(c.fwd_p), c.fwd_band_n),
-                  (np.asarray(c.rev_f), np.asarray(c.rev_p), c.rev_band_n))
-        for j, rev in enumerate(self._reversed):
-            col = f[:, j]
-            for sign, (fs, ps, band) in ((1.0, tables[1 if rev else 0]),
-                                         (-1.0, tables[0 if rev else 1])):
-                mask = (col * sign >= band) & (col * sign > ZERO_THRUST_N)
-                if np.any(mask):
-                    p = np.interp(col[mask] * sign, fs, ps)
-                    # np.rint rounds half to even, as Python's round() in pwm_list.
-                    out[mask, j] = np.rint(np.clip(p, self.pwm_min_us, self.pwm_max_us))
         return out

@@ -18,7 +18,7 @@ what the earlier subsystems' thrusters produce there (on the BlueROV2, the horiz
   horizontals' roll row lies in the span of their X, Y, N rows), else a lower bound of it.
 
 This module is the plain-Python statement of that order of operations; ``allocator.fast_path``
-generates the same steps as one function and ``allocator.batch`` repeats them on columns.
+generates the same steps as one function (``allocator.batch`` runs rows through that).
 """
 
 from __future__ import annotations

@@ -132,7 +132,7 @@ class SubsystemSolver:
         elif self.plan is not None and self.generated:
             self.kernel = self._variants[False, False] = make_small_kernel(self.plan)
         else:
-            # the plan (kept for the batch path) runs through numpy: no generated code
+            # the reference path: the same algorithm through numpy, no generated code
             self.kernel = self._solve_general
 
     def kernel_for(self, *, fixed: bool, cap: bool) -> Kernel:

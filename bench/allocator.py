@@ -1,4 +1,4 @@
-"""Allocator benchmark: per-call cost of each mode, a 100,000-wrench batch, linprog, and quality.
+"""Allocator benchmark: per-call cost of each mode, a 20,000-wrench batch, linprog, and quality.
 
 Run: `make bench` (or `.venv/bin/python bench/allocator.py [--batch N] [--linprog N]`). Prints a
 table and writes bench/results/allocator.json. Not a test: the numbers depend on the machine.
@@ -6,7 +6,8 @@ table and writes bench/results/allocator.json. Not a test: the numbers depend on
 Columns: `us/call loop` is the full `allocate()` (wrench check, both stages, PWM, the Allocation)
 in a loop over 2,000 wrenches, the median of `--repeat` best-of-3 runs (the machine is shared);
 `+all fields` also reads every field of each result once (arrays are built on first access);
-`us/wrench batch` is one `allocate_batch()` over N wrenches, divided by N.
+`us/wrench batch` is one `allocate_batch()` over N wrenches (each row through `allocate()`, the
+results stacked into arrays), divided by N.
 
 Quality is measured against the exact optimum (the largest scale along the demand's direction
 inside the attainable set, checked against linprog here) for Garus, exact and an ArduSub-style
@@ -127,7 +128,7 @@ def quality(vehicle: Vehicle, taus: np.ndarray, with_ardusub: bool) -> dict[str,
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--batch", type=int, default=100_000)
+    parser.add_argument("--batch", type=int, default=20_000)
     parser.add_argument("--linprog", type=int, default=2_000)
     parser.add_argument("--single", type=int, default=2_000)
     parser.add_argument("--repeat", type=int, default=5, help="runs of the per-call loop (median)")
@@ -150,7 +151,7 @@ def main() -> int:
             # Median of several best-of-3 runs: the machine is shared, single runs jump.
             single = statistics.median(time_calls(alloc, some) for _ in range(args.repeat))
             full = statistics.median(time_calls(alloc, some, read_all=True) for _ in range(3))
-            # The heavy frame's general min-norm rows loop in Python: a tenth of the batch.
+            # The heavy frame's general min-norm path is the slowest: a tenth of the batch.
             rows = taus if name == "bluerov2" or dist is Distribution.PSEUDO_INVERSE \
                 else taus[: args.batch // 10]
             t0 = time.perf_counter()

@@ -1,5 +1,5 @@
 """Direction policy: one scale for the whole wrench, or one per subsystem, against the LP oracle;
-the generated path and the batch against the plain orchestration (allocator.sequence)."""
+the generated path against the plain orchestration (allocator.sequence)."""
 
 from __future__ import annotations
 
@@ -18,7 +18,6 @@ from allocator import (
     Vehicle,
     load_vehicle,
 )
-from allocator.batch_rows import solve_subsystem_rows
 from allocator.subsystem import SubsystemSolver
 from tests.allocator.oracle import linprog_scale, random_wrenches
 from tests.support.vehicles import STANDARD_YAML
@@ -158,7 +157,7 @@ def test_whole_wrench_keeps_the_six_dof_direction(tau: list[float]) -> None:
 @pytest.mark.parametrize("variant", ["fixed_inside", "fixed_anywhere", "cap"])
 @pytest.mark.parametrize("shape", ["random_3x4", "random_2x3", "bluerov_vertical"])
 @pytest.mark.parametrize(("feasibility", "distribution"), MODES)
-def test_kernel_variants_equal_the_numpy_path_and_the_batch(
+def test_kernel_variants_equal_the_numpy_path(
         variant: str, shape: str, feasibility: Feasibility, distribution: Distribution) -> None:
     rng = np.random.default_rng(47)
     t_mat = {"random_3x4": rng.normal(size=(3, 4)), "random_2x3": rng.normal(size=(2, 3)),
@@ -179,7 +178,6 @@ def test_kernel_variants_equal_the_numpy_path_and_the_batch(
         # A fixed part from thrusts inside the box (attainable), or anywhere up to twice it.
         box = rng.uniform(lb, ub, size=(rows, n)) * (1.0 if variant == "fixed_inside" else 2.0)
         fixed = box @ t_mat.T
-    batch = solve_subsystem_rows(solver, demands, fixed=fixed, cap=cap)
     for i in range(rows):
         e = None if fixed is None else fixed[i].tolist()
         c = None if cap is None else float(cap[i])
@@ -192,9 +190,6 @@ def test_kernel_variants_equal_the_numpy_path_and_the_batch(
         assert ans.stage1_scale == pytest.approx(ref[2], rel=1e-9, abs=1e-12)
         f = np.array(ans.thrust_n)
         assert np.all(f <= ub) and np.all(f >= lb)
-        np.testing.assert_allclose(batch.thrust[i], ans.thrust_n, rtol=1e-12, atol=1e-12)
-        assert (bool(batch.accepted[i]), bool(batch.back[i])) == (ans.accepted, ans.bounded_back)
-        assert batch.scale[i] == pytest.approx(ans.scale, rel=1e-12, abs=1e-15)
         if cap is not None:
             assert ans.scale <= cap[i] or not np.any(demands[i])
         if fixed is not None and variant == "fixed_inside" and feasibility is Feasibility.EXACT \

@@ -19,7 +19,6 @@ from allocator import (
     Feasibility,
     Vehicle,
 )
-from allocator.batch import solve_subsystem_rows
 from allocator.pwm_table import PwmTable
 from allocator.subsystem import SubsystemSolver
 from allocator.thruster_curve import ZERO_THRUST_N
@@ -128,9 +127,7 @@ def test_pwm_table_agrees_with_the_curve_including_reversed_and_clamped(
     for lo, hi in ((1100, 1900), (1200, 1750)):
         table = PwmTable(curve, [False, True, False], lo, 1500, hi)
         assert table.clamps == (lo != 1100)
-        batch = table.pwm_batch(f)
         rows = np.array([table.pwm_list(row) for row in f.tolist()])
-        np.testing.assert_array_equal(batch, rows)
         signed = f * np.array([1.0, -1.0, 1.0])  # the reversed thruster mirrors its PWM
         want = np.where(np.abs(f) <= ZERO_THRUST_N, 1500,
                         np.rint(np.clip(curve.pwm_from_thrust(signed), lo, hi)))
@@ -152,7 +149,7 @@ def test_narrow_pwm_range_vehicle_clamps_and_stays_consistent(standard: Vehicle)
                                    "one_dof"])
 @pytest.mark.parametrize(("feasibility", "distribution"),
                          [(f, d) for f in Feasibility for d in Distribution])
-def test_generated_kernel_equals_the_numpy_path_and_the_batch(
+def test_generated_kernel_equals_the_numpy_path(
         shape: str, feasibility: Feasibility, distribution: Distribution) -> None:
     rng = np.random.default_rng(45)
     t_mat = {
@@ -169,14 +166,10 @@ def test_generated_kernel_equals_the_numpy_path_and_the_batch(
     assert solver.plan is not None  # the generated kernel is under test
     demands = rng.normal(size=(400, d)) * 10.0 ** rng.uniform(-1, 2.5, size=(400, 1))
     demands[rng.random((400, d)) < 0.2] = 0.0
-    batch = solve_subsystem_rows(solver, demands)
-    for i, tau in enumerate(demands.tolist()):
+    for tau in demands.tolist():
         f, tau_f, _s1, ok, scale, back = solver.kernel(tau)
         g_f, g_tau_f, _g_s1, g_ok, g_scale, g_back = solver._solve_general(tau)
         np.testing.assert_allclose(f, g_f, rtol=1e-9, atol=1e-9)
         np.testing.assert_allclose(tau_f, g_tau_f, rtol=1e-9, atol=1e-9)
         assert (ok, back) == (g_ok, g_back) and scale == pytest.approx(g_scale, rel=1e-9)
         assert np.all(np.array(f) <= ub) and np.all(np.array(f) >= lb)
-        np.testing.assert_array_equal(batch.thrust[i], f)
-        assert (bool(batch.accepted[i]), bool(batch.back[i])) == (ok, back)
-        assert batch.scale[i] == scale
