@@ -87,7 +87,7 @@ class MotorTest:
         side_n = allocator.f_max_n[i] if request.fraction >= 0 else -allocator.f_min_n[i]
         thrust = [0.0] * allocator.vehicle.n_thrusters
         thrust[i] = float(request.fraction * side_n)
-        self.command = test_allocation(allocator, thrust)
+        self.command = single_thruster_allocation(allocator, thrust)
         self.index = i
         self.until_s = now_s + request.duration_s
         self.runs += 1
@@ -105,7 +105,7 @@ class MotorTest:
                 "runs": self.runs, "refused": self.refused}
 
 
-def test_allocation(allocator: Allocator, thrust_n: list[float]) -> Allocation:
+def single_thruster_allocation(allocator: Allocator, thrust_n: list[float]) -> Allocation:
     """An `Allocation` of exactly these thrusts (clamped to the allocator's bounds), its PWM
     from the same thruster curve and reversal as the allocator's."""
     vehicle = allocator.vehicle
