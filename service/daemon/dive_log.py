@@ -30,8 +30,8 @@ __all__ = ["MAX_DIVES", "MAX_TOTAL_BYTES", "SAMPLE_HZ", "DiveRecorder", "dive_fi
 
 SAMPLE_HZ = 10.0
 MAX_DIVES = 50
-MAX_TOTAL_BYTES = 64 * 1024 * 1024
-MAX_DIVE_BYTES = 16 * 1024 * 1024
+MAX_TOTAL_BYTES = 256 * 1024 * 1024
+MAX_DIVE_BYTES = 64 * 1024 * 1024  # about 3 h of tlog (615 B a sample), 10 h of CSV
 _FLUSH_S = 1.0
 _log = logging.getLogger(__name__)
 
