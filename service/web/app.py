@@ -80,6 +80,7 @@ class WebApp:
         self.param_groups = params
         self.param_specs = {e["name"]: e for group in params.values() for e in group}
         self._setup_lock = asyncio.Lock()
+        self._encoded: tuple[int, bytes] = (-1, b"")
 
     # ------------------------------------------------------------------ dispatch
 
@@ -151,6 +152,14 @@ class WebApp:
                 out[key] = data.get(key)
         return out
 
+    def _encoded_sample(self) -> bytes:
+        """The latest sample as the stream sends it, encoded once for every open stream."""
+        count = self.link.samples
+        if self._encoded[0] != count:
+            data = {"connected": True, "sample": sample_json(self.link.sample)}
+            self._encoded = (count, json.dumps(json_nulls(data)).encode())
+        return self._encoded[1]
+
     async def live_stream(self) -> AsyncIterator[bytes]:
         """The live samples at most at `_STREAM_HZ`, each sent once (none while none come)."""
         wake = asyncio.Event()
@@ -164,8 +173,7 @@ class WebApp:
                     yield json.dumps({"connected": False}).encode()
                     continue
                 wake.clear()
-                data = {"connected": True, "sample": sample_json(self.link.sample)}
-                yield json.dumps(json_nulls(data)).encode()
+                yield self._encoded_sample()
                 await asyncio.sleep(1.0 / _STREAM_HZ / 2)
         finally:
             self.link.listeners.remove(listener)

@@ -81,11 +81,29 @@ def test_bad_input_gets_an_answer_and_no_output_gap(
             time.sleep(2.0)  # the streams sit unread meanwhile
             t2 = time.monotonic()
             busy = _raw(host, int(port), b"GET /api/live/stream HTTP/1.1\r\n\r\n")
+        # with an access token, and the actions turned off
+        token_file = daemon.config_path.parent / "web-token"
+        token_file.write_text("s3cret-token\n")
+        locked, locked_url = start_web(
+            web_argv(daemon.config_path, daemon.gcs_address, daemon.status_path,
+                     None, "--token-file", str(token_file), "--no-motor-test"),
+            daemon.config_path.parent)
+        try:
+            no_token = _request(locked_url + "api/info")
+            wrong = _request(locked_url + "api/info?token=guess")
+            right = _request(locked_url + "api/info?token=s3cret-token")
+            test_off = _request(locked_url + "api/motor-test?token=s3cret-token",
+                                b'{"thruster": 1, "percent": 5, "confirm": true}')
+        finally:
+            stop_web(locked)
     finally:
         for sock in streams:
             sock.close()
         gcs.close()
         stop_web(web)
+    assert no_token[0] == wrong[0] == 401 and "token" in no_token[1]["error"]
+    assert right[0] == 200 and right[1]["actions"]["motor_test"] is False
+    assert test_off[0] == 403 and "turned off" in test_off[1]["error"]
     statuses = [status for status, _ in answers]
     assert statuses == [400, 422, 422, 400, 409, 404], answers
     assert "out of range [0, 1], got 7" in answers[1][1]["error"]
