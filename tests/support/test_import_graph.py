@@ -14,6 +14,7 @@ its cycle is gone.
 from __future__ import annotations
 
 import ast
+import functools
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 
@@ -86,11 +87,12 @@ def _imported(tree: ast.AST, module: str, is_package: bool, modules: Iterable[st
     return {m for m in found if m in known and m != module}
 
 
-def import_graph() -> dict[str, set[str]]:
-    """Module → the project modules it imports."""
+@functools.cache
+def import_graph() -> dict[str, frozenset[str]]:
+    """Module → the project modules it imports (read once per run)."""
     modules = _modules()
-    return {name: _imported(ast.parse(path.read_text(encoding="utf-8")), name,
-                            path.name == "__init__.py", modules)
+    return {name: frozenset(_imported(ast.parse(path.read_text(encoding="utf-8")), name,
+                                      path.name == "__init__.py", modules))
             for name, path in modules.items()}
 
 
