@@ -109,6 +109,7 @@ class AssistController:
         self._last_correction: tuple[float, ...] = _ZERO6
         self._levelled = (False, False)  # the roll and pitch loops ran last cycle
         self._steady_s = 0.0  # how long the vehicle has been steady (for the arm estimate)
+        self._last_pilot_h = (0.0, 0.0)  # the pilot's X, Y last cycle
         self._queued_depth_m: float | None = None  # commanded before the mode was engaged
         self.guard = OscillationGuard()  # trips to MANUAL on a limit cycle (configure() it)
 
@@ -247,9 +248,9 @@ class AssistController:
         # moment of the horizontals' force off the file's arm is fed forward (service.assist.
         # coupling), learned from what these loops supplied while steady.
         levelling = self._levelling(sticks)
-        self._learn_arm(dt, att, pilot, feedback, levelling, blocked)
+        self._learn_arm(dt, att, feedback, levelling, blocked)
         self._levelled = levelling
-        arm_ff = self.arm.feed_forward(pilot[_X], pilot[_Y])
+        arm_ff = self.arm.feed_forward(*self._horizontal_now(pilot, feedback))
         for dof, pid, angle, rate, slot in (
                 (_K, self._roll, att.roll_rad, att.p_rad_s, 1),
                 (_M, self._pitch, att.pitch_rad, att.q_rad_s, 2)):
@@ -290,9 +291,18 @@ class AssistController:
         return (self.owners[_K] is not None and abs(sticks.roll) <= band,
                 self.owners[_M] is not None and abs(sticks.pitch) <= band)
 
-    def _learn_arm(self, dt: float, att: Attitude, pilot: tuple[float, ...],
-                   feedback: SaturationFeedback, levelling: tuple[bool, bool],
-                   blocked: Sequence[int]) -> None:
+    def _horizontal_now(self, pilot: tuple[float, ...], feedback: SaturationFeedback
+                        ) -> tuple[float, float]:
+        """The horizontal force this cycle will produce: the pilot's, at the fraction of it
+        the allocator produced last cycle (1 unless saturated)."""
+        demanded = math.hypot(*self._last_pilot_h)
+        produced = math.hypot(*feedback.horizontal)
+        fraction = 1.0 if demanded <= produced or demanded == 0.0 else produced / demanded
+        self._last_pilot_h = (pilot[_X], pilot[_Y])
+        return pilot[_X] * fraction, pilot[_Y] * fraction
+
+    def _learn_arm(self, dt: float, att: Attitude, feedback: SaturationFeedback,
+                   levelling: tuple[bool, bool], blocked: Sequence[int]) -> None:
         """Last cycle's levelling moments, once the vehicle has been steady a while, to the
         arm estimate; a change of the estimate moves from the integrators into the
         feed-forward."""
@@ -309,8 +319,9 @@ class AssistController:
         x, y = feedback.horizontal
         change = self.arm.observe(dt, x, y, k, m)
         if change:
-            self._roll.reset(self._roll.integrator - change * pilot[_Y])
-            self._pitch.reset(self._pitch.integrator + change * pilot[_X])
+            x_now, y_now = self._last_pilot_h  # what the feed-forward will multiply
+            self._roll.reset(self._roll.integrator - change * y_now)
+            self._pitch.reset(self._pitch.integrator + change * x_now)
 
     @staticmethod
     def _yaw_rate(att: Attitude) -> float:

@@ -11,7 +11,8 @@ all, as ArduPilot SITL's), the error ``a = z_true − z_file`` leaves a moment
 
 that the roll and pitch loops take out only as fast as their integrators move (seconds), so the
 vehicle tilts with every change of surge or sway. Once ``a`` is known it is cancelled at once:
-the loops add ``a·Y`` to K and ``−a·X`` to M, with the pilot's force of that cycle.
+the loops add ``a·Y`` to K and ``−a·X`` to M, with the pilot's horizontal force of that cycle
+at the fraction the allocator produced of it the cycle before (all of it unless saturated).
 
 Learned by recursive least squares with exponential forgetting (Åström & Wittenmark, *Adaptive
 Control*, 2nd ed. 1995, §2.2) from the moment the levelling loops supply when the vehicle is

@@ -73,6 +73,9 @@ FIGURES: tuple[Figure, ...] = (
     Figure("surge_sway_pitch_deg", "pitch", "surge_and_sway", "deg", 2.0),
     Figure("surge_sway_heading_drift_deg", "hdg drift", "surge_and_sway", "deg", 1.0),
     Figure("yaw_past_release_deg", "yaw past", "yaw_release", "deg", 5.0),
+    # the same surge and sway after full_forward in DEPTH HOLD: what the assists learned
+    # of the horizontals' arm there (service.assist.coupling) in use
+    Figure("learned_tilt_deg", "tilt learned", "surge_sway_after_forward", "deg", 2.0),
 )
 
 
@@ -184,6 +187,16 @@ def yaw_release(loop: ClosedLoop, time_scale: float = 1.0) -> Figures:
             "left_mode": _left(loop, AssistMode.STABILIZE)}
 
 
+def surge_sway_after_forward(loop: ClosedLoop, time_scale: float = 1.0) -> Figures:
+    """Full forward in DEPTH HOLD, then full surge and sway in STABILIZE: the largest roll or
+    pitch of the second, with what the first taught the assists."""
+    full_forward(loop, time_scale)
+    figures = surge_and_sway(loop, time_scale)
+    return {"learned_tilt_deg": max(figures["surge_sway_roll_deg"],
+                                    figures["surge_sway_pitch_deg"]),
+            "left_mode": figures["left_mode"]}
+
+
 MANOEUVRES: dict[str, Manoeuvre] = {
     "hold_centred": hold_centred,
     "full_forward": full_forward,
@@ -193,6 +206,7 @@ MANOEUVRES: dict[str, Manoeuvre] = {
     "full_descent": full_descent,
     "surge_and_sway": surge_and_sway,
     "yaw_release": yaw_release,
+    "surge_sway_after_forward": surge_sway_after_forward,
 }
 
 #: Manoeuvres with the sticks centred throughout: the pilot's wrench is zero whatever the pilot
