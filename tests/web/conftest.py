@@ -46,7 +46,7 @@ def web_stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[WebStack]:
             page = context.new_page()
             page.on("dialog", lambda dialog: dialog.accept())  # the confirmations
             page.goto(url)
-            yield WebStack(stack, url, web, gcs, page)
+            yield WebStack(stack, url, web, gcs, page, work / "screenshots")
             browser.close()
     finally:
         gcs.close()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from dataclasses import dataclass
@@ -14,7 +15,12 @@ from tests.support.procs import MavPeer
 
 __all__ = ["SCREENSHOTS", "WebStack", "start_web", "stop_web", "web_argv"]
 
-SCREENSHOTS = Path(__file__).resolve().parents[2] / "docs" / "images"
+# docs/images/web-*.png are made by these tests: with ROVALLOC_WEB_SCREENSHOTS=docs/images the
+# screenshots go there (relative to the repository), otherwise into the tests' own folder, so
+# that a test run leaves the tree as it found it
+_REPO = Path(__file__).resolve().parents[2]
+SCREENSHOTS = _REPO / os.environ["ROVALLOC_WEB_SCREENSHOTS"] \
+    if os.environ.get("ROVALLOC_WEB_SCREENSHOTS") else None
 
 
 @dataclass
@@ -26,6 +32,7 @@ class WebStack:
     web: subprocess.Popen[str]
     gcs: MavPeer
     page: Any
+    shots: Path
 
     def hello(self) -> None:
         """A HEARTBEAT of the ground-station peer (the daemon forgets a peer silent for 10 s)
@@ -39,8 +46,9 @@ class WebStack:
 
     def shot(self, name: str, *, full_page: bool = True) -> None:
         """Screenshot of the page as it is, into docs/images/web-<name>.png."""
-        SCREENSHOTS.mkdir(parents=True, exist_ok=True)
-        self.page.screenshot(path=str(SCREENSHOTS / f"web-{name}.png"), full_page=full_page)
+        folder = SCREENSHOTS or self.shots
+        folder.mkdir(parents=True, exist_ok=True)
+        self.page.screenshot(path=str(folder / f"web-{name}.png"), full_page=full_page)
 
 
 def web_argv(config_path: Path, gcs_address: tuple[str, int], status_path: Path,
