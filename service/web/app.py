@@ -48,6 +48,7 @@ class WebSettings:
     token: str | None = None
     allow_motor_test: bool = True
     allow_apply: bool = True
+    mqtt: bool = True  # read the daemon's MQTT telemetry when its config enables MQTT
 
 
 def register_service() -> dict[str, Any]:
@@ -73,8 +74,10 @@ class WebApp:
     """Request handler over one `DaemonLink`."""
 
     def __init__(self, link: DaemonLink, settings: WebSettings, vehicle: dict[str, Any],
-                 params: dict[str, list[dict[str, Any]]]) -> None:
+                 params: dict[str, list[dict[str, Any]]], watch: Any = None) -> None:
+        """``watch``: a `service.mqtt.watch.TelemetryWatch` of the daemon's telemetry, or None."""
         self.link = link
+        self.watch = watch
         self.settings = settings
         self.vehicle = vehicle
         self.param_groups = params
@@ -138,16 +141,25 @@ class WebApp:
                 "motor_test_max_s": MAX_DURATION_S, "live_rate_hz": _STREAM_HZ}
 
     def status(self) -> dict[str, Any]:
-        """The daemon's status file's preflight and warnings (when it is readable), and the
-        last STATUSTEXTs."""
+        """The daemon's preflight, warnings, failsafe action, supply and assists: from its
+        status file when the page has one, else from its MQTT telemetry (when enabled and
+        fresh); and the last STATUSTEXTs."""
         out: dict[str, Any] = {"connected": self.link.connected,
                                "texts": [dataclasses.asdict(t) for t in self.link.texts]}
+        data: dict[str, Any] = {}
         path = self.settings.status_file
         if path is not None:
             try:
                 data = json.loads(path.read_text())
             except (OSError, ValueError):
                 data = {}
+            out["source"] = "status file"
+        if self.watch is not None:
+            out["mqtt"] = {"connected": self.watch.connected, "state": self.watch.state}
+            if not data and (fresh := self.watch.fresh()) is not None:
+                data = fresh
+                out["source"] = "mqtt"
+        if data:
             for key in ("preflight", "warnings", "failsafe_action", "supply", "assist"):
                 out[key] = data.get(key)
         return out

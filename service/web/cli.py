@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import logging
+import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -47,6 +48,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--no-motor-test", action="store_true", help="turn the thruster test off")
     p.add_argument("--no-apply", action="store_true",
                    help="turn off applying the autopilot set-up")
+    p.add_argument("--no-mqtt", action="store_true",
+                   help="do not read the daemon's MQTT telemetry, even when its config enables "
+                   "MQTT")
     p.add_argument("--log-level", default="INFO",
                    help="DEBUG, INFO, WARNING or ERROR (default INFO)")
     p.set_defaults(func=_main)
@@ -71,7 +75,7 @@ def _main(args: argparse.Namespace) -> int:
     settings = WebSettings(config_path=args.config, autopilot_url=args.autopilot,
                            status_file=args.status_file, token=token,
                            allow_motor_test=not args.no_motor_test,
-                           allow_apply=not args.no_apply)
+                           allow_apply=not args.no_apply, mqtt=not args.no_mqtt)
     try:
         asyncio.run(serve(settings, args.daemon, host or "127.0.0.1", int(port_text)))
     except KeyboardInterrupt:
@@ -105,9 +109,16 @@ async def serve(settings: Any, daemon_url: str, host: str, port: int) -> None:
         await link.open()
     except BridgeError as exc:
         raise ServiceError(f"--daemon {daemon_url}: {exc}") from exc
-    app = WebApp(link, settings, vehicle_drawing(vehicle), parameter_groups(config, vehicle))
-    server = HttpServer(app.handle, host, port)
     stop = asyncio.Event()
+    watch, watching = None, None
+    if settings.mqtt and config.mqtt.enabled:
+        from service.mqtt.watch import TelemetryWatch
+
+        watch = TelemetryWatch(config.mqtt, vehicle.name, client_id=f"rovalloc-web-{os.getpid()}")
+        watching = asyncio.get_running_loop().create_task(watch.run(stop), name="mqtt")
+    app = WebApp(link, settings, vehicle_drawing(vehicle), parameter_groups(config, vehicle),
+                 watch)
+    server = HttpServer(app.handle, host, port)
     loop = asyncio.get_running_loop()
     for sig in (signal.SIGTERM, signal.SIGINT):
         loop.add_signal_handler(sig, stop.set)
@@ -120,6 +131,9 @@ async def serve(settings: Any, daemon_url: str, host: str, port: int) -> None:
     finally:
         for sig in (signal.SIGTERM, signal.SIGINT):
             loop.remove_signal_handler(sig)
+        stop.set()
         server.close()
         link.close()
+        if watching is not None:
+            await asyncio.wait({watching}, timeout=2.0)
         await asyncio.sleep(0.1)  # the cut connections' handlers finish

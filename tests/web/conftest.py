@@ -15,11 +15,13 @@ from pathlib import Path
 import pytest
 
 from demo.stack import LoopbackStack, StackOptions
+from tests.support.brokers import mosquitto_broker
 from tests.support.daemon_fixtures import autopilot, start
 from tests.support.procs import VEHICLE_FILE, MavPeer
 from tests.web.web_helpers import WebStack, start_web, stop_web, web_argv
 
-__all__ = ["autopilot", "start"]  # the hostile-input test runs its own daemon
+# the hostile-input and MQTT tests run their own daemon (and broker)
+__all__ = ["autopilot", "mosquitto_broker", "start"]
 
 _CHROMIUM = next((p for p in (shutil.which("chromium"), "/usr/bin/chromium")
                   if p and Path(p).exists()), None)

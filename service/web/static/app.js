@@ -142,7 +142,9 @@ async function pollStatus() {
   } else if (latest) items.push(`<p>Preflight: <b>${latest.preflight}</b></p>`);
   if (st.failsafe_action) items.push(`<p>Failsafe action: ${st.failsafe_action.action}${st.failsafe_action.holding ? " (holding)" : ""}</p>`);
   for (const w of st.warnings || []) items.push(`<li class="bad">${w}</li>`);
-  $("findings").innerHTML = items.join("") || "<p>no status file given to the page</p>";
+  if (st.mqtt) items.push(`<p>MQTT: ${st.mqtt.connected ? "connected" : "not connected"}, daemon ${st.mqtt.state || "unknown"}</p>`);
+  if (st.source) items.push(`<p class="small">from the ${st.source}</p>`);
+  $("findings").innerHTML = items.join("") || "<p>no status file or MQTT telemetry for the page</p>";
   $("texts").innerHTML = (st.texts || []).slice(-20).reverse().map((t) => `<li>${new Date(t.time_unix * 1000).toLocaleTimeString()} ${t.text}</li>`).join("");
 }
 setInterval(pollStatus, 1000);
