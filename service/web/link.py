@@ -1,11 +1,15 @@
 """The page's MAVLink side: a ground-station component on the daemon's link.
 
-`DaemonLink` says HEARTBEAT (MAV_TYPE_GCS) once a second, so the daemon counts it as a peer and
-sends it what every ground station gets: HEARTBEAT, STATUSTEXT, PARAM_VALUE, COMMAND_ACK and the
-live frame (`service.daemon.live_view`). It sends what a ground station sends: PARAM_REQUEST_LIST,
-PARAM_SET and COMMAND_LONG (DO_MOTOR_TEST), from system `WEB_SYSTEM_ID` (the daemon takes
-tuning and commands only from its `pilot.gcs_system_ids`). Nothing it does waits on the
-daemon's event loop: a lost frame is a timeout here, never a stall there.
+`DaemonLink` asks the daemon for one parameter once a second (PARAM_REQUEST_READ addressed to
+it), so the daemon counts it as a peer and sends it what every ground station gets: HEARTBEAT,
+STATUSTEXT, PARAM_VALUE, COMMAND_ACK and the live frame (`service.daemon.live_view`). It sends
+what a ground station sends: PARAM_REQUEST_LIST, PARAM_SET and COMMAND_LONG (DO_MOTOR_TEST), all
+addressed to the daemon, from system `WEB_SYSTEM_ID` (the daemon takes tuning and commands only
+from its `pilot.gcs_system_ids`). It never sends HEARTBEAT: the daemon would pass it on to the
+autopilot, which takes any HEARTBEAT from its ground station's system id as that ground station
+being there (ArduPilot's GCS failsafe, MAV_GCS_SYSID 255), and the page must not hide the
+pilot's absence. Nothing it does waits on the daemon's event loop: a lost frame is a timeout
+here, never a stall there.
 """
 
 from __future__ import annotations
@@ -67,14 +71,14 @@ class DaemonLink:
         self._chunks: dict[int, list[str]] = {}
 
     async def open(self) -> None:
-        """Open the socket and start the heartbeat (raises BridgeError)."""
+        """Open the socket and start the keepalive (raises BridgeError)."""
         self.endpoint = await MavlinkEndpoint.open(
             self.url, name="daemon", source_system=WEB_SYSTEM_ID,
             source_component=WEB_COMPONENT_ID, on_message=self._on_message)
-        self._task = asyncio.get_running_loop().create_task(self._heartbeats(), name="heartbeat")
+        self._task = asyncio.get_running_loop().create_task(self._keepalive(), name="keepalive")
 
     def close(self) -> None:
-        """Stop the heartbeat, close the socket (idempotent)."""
+        """Stop the keepalive, close the socket (idempotent)."""
         if self._task is not None:
             self._task.cancel()
         if self.endpoint is not None:
@@ -85,10 +89,9 @@ class DaemonLink:
         """A live frame came in the last second."""
         return self.samples > 0 and time.monotonic() - self.sample_time_s < 1.0
 
-    async def _heartbeats(self) -> None:
-        msg = mavlink2.MAVLink_heartbeat_message(mavlink2.MAV_TYPE_GCS,
-                                                 mavlink2.MAV_AUTOPILOT_INVALID, 0, 0,
-                                                 mavlink2.MAV_STATE_ACTIVE, 3)
+    async def _keepalive(self) -> None:
+        # addressed to the daemon, so its router keeps it (a HEARTBEAT would reach the autopilot)
+        msg = mavlink2.MAVLink_param_request_read_message(*self.target, b"", 0)
         asked = False
         while True:
             if self.endpoint is not None:

@@ -14,6 +14,7 @@ import time
 import urllib.error
 import urllib.request
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import Any
 
 from tests.support.fake_autopilot import FakeArduSub
@@ -22,6 +23,24 @@ from tests.support.procs import DaemonProcess, MavPeer
 from tests.web.web_helpers import start_web, stop_web, web_argv
 
 _PERIOD_S = 1.0 / 50.0
+_PAGE = (255, 27)  # the page's MAVLink ids
+
+
+@dataclass
+class _Recorder(OutputRecorder):
+    """The outputs, and every sender whose frames reached the autopilot."""
+
+    senders: set[tuple[int, int]] = field(default_factory=set)
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            msgs = self.peer.read_datagram(0.05)
+            now = time.monotonic()
+            for msg in msgs:
+                self.senders.add((msg.get_srcSystem(), msg.get_srcComponent()))
+                if msg.get_type() == "RC_CHANNELS_OVERRIDE":
+                    self.samples.append((now, tuple(int(getattr(msg, f"chan{c}_raw"))
+                                                    for c in range(1, 7))))
 
 
 def _request(url: str, body: bytes | None = None) -> tuple[int, dict[str, Any]]:
@@ -52,7 +71,7 @@ def test_bad_input_gets_an_answer_and_no_output_gap(
     gcs = MavPeer(system=255, component=190, remote=daemon.gcs_address)
     streams: list[socket.socket] = []
     try:
-        with OutputRecorder(autopilot) as outputs, Pilot(gcs) as pilot:
+        with _Recorder(autopilot) as outputs, Pilot(gcs) as pilot:
             pilot.x = 400
             deadline = time.monotonic() + 10
             while _request(url + "api/live")[1].get("connected") is not True:
@@ -104,6 +123,9 @@ def test_bad_input_gets_an_answer_and_no_output_gap(
     assert no_token[0] == wrong[0] == 401 and "token" in no_token[1]["error"]
     assert right[0] == 200 and right[1]["actions"]["motor_test"] is False
     assert test_off[0] == 403 and "turned off" in test_off[1]["error"]
+    # nothing of the page reached the autopilot (no HEARTBEAT from 255 hiding the pilot's
+    # absence from its GCS failsafe): everything it sends stops at the daemon
+    assert _PAGE not in outputs.senders and (1, 191) in outputs.senders, outputs.senders
     statuses = [status for status, _ in answers]
     assert statuses == [400, 422, 422, 400, 409, 404], answers
     assert "out of range [0, 1], got 7" in answers[1][1]["error"]
