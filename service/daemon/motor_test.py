@@ -10,9 +10,10 @@ station sends 0..100). The duration is capped at `MAX_DURATION_S`.
 The test is a command like any other: `ThrustControl` sends it through the output mode in force
 (so the autopilot script's expiry still guards it) with every other thruster at zero thrust,
 inside the allocator's bounds, for the duration and no longer. Refused (DENIED, the reason as
-STATUSTEXT) while armed (a failsafe hold is armed too), while the daemon is stopping, before the
-autopilot preflight has passed, or when the request is malformed. Arming ends a running test
-at once, as does a second request (which replaces it) or the daemon stopping.
+STATUSTEXT) while armed (a failsafe hold is armed too) or the autopilot reports itself armed,
+while the daemon is stopping, before the autopilot preflight has passed, or when the request is
+malformed. Arming ends a running test at once, as does a second request (which replaces it)
+or the daemon stopping.
 """
 
 from __future__ import annotations
@@ -130,6 +131,8 @@ def answer_motor_test(control: Any, msg: Any, *, preflight_passed: bool,
     reason = None
     if control.arming.armed:
         reason = "Thruster test refused: armed"
+    elif control.arming.autopilot_armed:
+        reason = "Thruster test refused: the autopilot is armed"
     elif control.stopped:
         reason = "Thruster test refused: stopping"
     elif not preflight_passed:

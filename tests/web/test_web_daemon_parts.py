@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -12,12 +13,14 @@ import pytest
 from allocator import Allocator, load_vehicle
 from mavlink_bridge import mavlink2
 from service.daemon import dive_log
+from service.daemon.arming import Arming
 from service.daemon.dive_log import DiveRecorder, dive_files
 from service.daemon.live_view import MAX_THRUSTERS, LiveSample, live_message
 from service.daemon.motor_test import (
     MAX_DURATION_S,
     MotorTest,
     MotorTestRequest,
+    answer_motor_test,
     single_thruster_allocation,
 )
 from tests.support.procs import VEHICLE_FILE
@@ -109,3 +112,26 @@ def test_the_dive_log_keeps_its_bounds(tmp_path: Path, allocator: Allocator,
     assert len(left) == 3 and path in left  # the oldest went first
     header, first = path.read_text().splitlines()[:2]
     assert header.startswith("t_s,mode,stick_forward") and first.startswith("0,19,0.4")
+
+
+def test_the_daemon_refuses_a_test_while_anything_is_armed(allocator: Allocator) -> None:
+    drives: list[int] = []
+    arming = Arming(False)
+    control = SimpleNamespace(motor_test=MotorTest(), vehicle=allocator.vehicle, arming=arming,
+                              stopped=False, allocator=allocator,
+                              drive=lambda: drives.append(1))
+    request = _command(2, 0, 20, 1.0)
+    assert answer_motor_test(control, request, preflight_passed=False, now_s=0.0) == (
+        mavlink2.MAV_RESULT_DENIED, "Thruster test refused: autopilot preflight not passed")
+    arming.observe(True)  # the autopilot says armed; the daemon does not follow it here
+    result, text = answer_motor_test(control, request, preflight_passed=True, now_s=0.0)
+    assert result == mavlink2.MAV_RESULT_DENIED and "autopilot is armed" in text
+    arming.observe(False)
+    arming.command(True)
+    assert answer_motor_test(control, request, preflight_passed=True, now_s=0.0)[1] == \
+        "Thruster test refused: armed"
+    assert drives == [] and control.motor_test.refused == 3
+    arming.command(False)
+    result, text = answer_motor_test(control, request, preflight_passed=True, now_s=0.0)
+    assert result == mavlink2.MAV_RESULT_ACCEPTED and text.startswith("Thruster test: 2 at +")
+    assert drives == [1] and control.motor_test.active(0.5)
