@@ -60,11 +60,12 @@ def fuzz_session(start: Any, autopilot: MavPeer, tmp_path: Path) -> Iterator[Ses
     params.write_text(json.dumps(TUNED))
     daemon = start({**CONFIG, "parameters": {"file": str(params)}})
     attacker = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    # the pilot's sticks and the test's frames come from one ground station (255/190): one
+    # socket and one sequence counter, as a real one has (the daemon orders its frames by it)
     with (
-        MavPeer(system=255, component=190, remote=daemon.gcs_address) as pilot_peer,
         MavPeer(system=255, component=190, remote=daemon.gcs_address) as gcs,
         OutputRecorder(autopilot) as out,
-        Pilot(pilot_peer) as pilot,
+        Pilot(gcs) as pilot,
     ):
         daemon.wait_status(lambda s: not s["failsafe"])
         try:

@@ -42,6 +42,7 @@ import os
 import signal
 import socket
 import subprocess
+import threading
 import time
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
@@ -218,6 +219,9 @@ class MavPeer:
             self.mav.signing.timestamp = int((time.time() - 1420070400) * 100_000)
         self._parser = mavlink2.MAVLink(None)
         self._parser.robust_parsing = True
+        # one sender, one sequence counter: threads sending through the same peer (a pilot
+        # thread and the test) take turns, so no two frames carry the same number
+        self._send_lock = threading.Lock()
 
     def __enter__(self) -> MavPeer:
         return self
@@ -237,9 +241,10 @@ class MavPeer:
 
     def send(self, msg: Any) -> bytes:
         """Encode `msg` with this peer's ids (and signature) and send it; returns the frame."""
-        frame: bytes = msg.pack(self.mav)
-        self.mav.seq = (self.mav.seq + 1) % 256
-        self.sock.sendto(frame, self._target())
+        with self._send_lock:
+            frame: bytes = msg.pack(self.mav)
+            self.mav.seq = (self.mav.seq + 1) % 256
+            self.sock.sendto(frame, self._target())
         return frame
 
     def send_bytes(self, data: bytes) -> None:
