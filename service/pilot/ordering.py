@@ -116,10 +116,6 @@ class FrameOrder:
         stream.applied_s = rx_s
         return True
 
-    def forget(self, sender: Sender) -> None:
-        """Drop `sender`'s stream: its next command is taken as it comes."""
-        self._streams.pop(sender, None)
-
     def report(self, now_s: float) -> str | None:
         """A summary of the frames dropped since the last one, at most every
         `REPORT_INTERVAL_S` and only when there were any (for the daemon's log)."""
