@@ -60,14 +60,12 @@ test: $(STAMP) broker browser
 	$(BIN)/python -m pytest -q
 
 # The inner loop: lint, types, and the unit and property tests that open no socket and start no
-# process (tests/support/no_io.py makes one that does fail, and lists those it deselects).
-CHECK_TESTS := tests/allocator tests/assist tests/mavlink_bridge tests/service tests/simulator \
-	tests/autopilot tests/support tests/packaging/test_readme.py
-
+# process (tests/support/no_io.py makes one that does fail, and lists those it deselects), in
+# two pytest processes side by side (tests/support/run_check.py names their folders).
 check: $(STAMP)
 	$(BIN)/ruff check allocator mavlink_bridge service simulator demo tests bench
 	$(BIN)/mypy
-	$(BIN)/python -m pytest -q -p tests.support.no_io $(CHECK_TESTS)
+	$(BIN)/python -m tests.support.run_check
 
 lint: $(STAMP)
 	$(BIN)/ruff check allocator mavlink_bridge service simulator demo tests bench

@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from tests.support import no_io
+from tests.support.run_check import SHARDS, _counts
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -35,3 +36,17 @@ def test_processes_are_refused() -> None:
 def test_every_listed_file_exists() -> None:
     listed = no_io.NEEDS_IO_FILES | no_io.LONG_FLIGHTS | set(no_io.NEEDS_IO_TESTS)
     assert listed and all((REPO / path).is_file() for path in listed)
+
+
+def test_the_shards_are_disjoint_and_hold_every_listed_file() -> None:
+    folders = [folder for shard in SHARDS for folder in shard]
+    assert len(folders) == len(set(folders))
+    listed = no_io.NEEDS_IO_FILES | no_io.LONG_FLIGHTS | set(no_io.NEEDS_IO_TESTS)
+    assert all(any(path.startswith(folder) for folder in folders) for path in listed)
+
+
+def test_the_counts_of_a_shard_are_read_from_its_closing_line() -> None:
+    output = "....F\nFAILED tests/x.py::t - 1 passed in a message\n" \
+             "1 failed, 880 passed, 1 skipped, 242 deselected, 2 errors in 93.49s (0:01:33)\n"
+    assert _counts(output) == {"failed": 1, "passed": 880, "skipped": 1, "deselected": 242,
+                               "errors": 2}
