@@ -106,6 +106,13 @@ def test_parameter_round_trips_and_out_of_range_is_refused(web_stack: WebStack) 
     assert "THR6_ENABLE: subsystem vertical would have no thruster" in refused, refused
     page.evaluate("document.getElementById('ps-THR6_ENABLE').scrollIntoView()")
     web_stack.shot("tuning", full_page=False)  # the thruster group and both refusals' words
+    # what anyone on the link can make the daemon say is shown as text, never as markup
+    web_stack.hello()
+    web_stack.gcs.send(web_stack.gcs.mav.param_set_encode(1, 191, b"<i id=pwn>", 1.0, 9))
+    web_stack.view("live")
+    page.wait_for_function("document.getElementById('texts').textContent.includes('<i id=pwn>')")
+    assert page.evaluate("document.getElementById('pwn')") is None
+    web_stack.view("tuning")
     # malformed requests: a clear answer
     status, body = _post(web_stack.url + "api/params", b"{not json")
     assert status == 400 and "not JSON" in body["error"]

@@ -22,6 +22,7 @@ async function apiJson(path, options) {
   return body;
 }
 const $ = (id) => document.getElementById(id);
+const esc = (text) => String(text).replace(/[&<>"']/g, (c) => ({"&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;", "'": "&#39;"})[c]);
 const fmt = (v, d = 1) => (v === null || v === undefined || Number.isNaN(v)) ? "–" : Number(v).toFixed(d);
 const num = (v) => Number(Number(v).toPrecision(6));  // REAL32 on the wire: 6 digits are true
 let paramValues = {};
@@ -137,15 +138,19 @@ async function pollStatus() {
   const st = await apiJson("api/status");
   const items = [];
   if (st.preflight) {
-    items.push(`<p>Preflight: <b>${st.preflight.state}</b>${st.preflight.refusal ? " – " + st.preflight.refusal : ""}</p>`);
-    for (const f of st.preflight.findings || []) items.push(`<li>${typeof f === "string" ? f : (f.severity || "") + ": " + (f.text || f.message || JSON.stringify(f))}</li>`);
-  } else if (latest) items.push(`<p>Preflight: <b>${latest.preflight}</b></p>`);
-  if (st.failsafe_action) items.push(`<p>Failsafe action: ${st.failsafe_action.action}${st.failsafe_action.holding ? " (holding)" : ""}</p>`);
-  for (const w of st.warnings || []) items.push(`<li class="bad">${w}</li>`);
-  if (st.mqtt) items.push(`<p>MQTT: ${st.mqtt.connected ? "connected" : "not connected"}, daemon ${st.mqtt.state || "unknown"}</p>`);
-  if (st.source) items.push(`<p class="small">from the ${st.source}</p>`);
+    items.push(`<p>Preflight: <b>${esc(st.preflight.state)}</b>${st.preflight.refusal ? " – " + esc(st.preflight.refusal) : ""}</p>`);
+    for (const f of st.preflight.findings || []) {
+      const words = typeof f === "string" ? f : `${f.fatal ? "refuses arming" : "warning"}: ${f.text}`;
+      items.push(`<li class="${f.fatal ? "bad" : ""}">${esc(words)}</li>`);
+    }
+  } else if (latest) items.push(`<p>Preflight: <b>${esc(latest.preflight)}</b></p>`);
+  if (st.failsafe_action) items.push(`<p>Failsafe action: ${esc(st.failsafe_action.action)}${st.failsafe_action.holding ? " (holding)" : ""}</p>`);
+  for (const w of st.warnings || []) items.push(`<li class="bad">${esc(w)}</li>`);
+  if (st.mqtt) items.push(`<p>MQTT: ${st.mqtt.connected ? "connected" : "not connected"}, daemon ${esc(st.mqtt.state || "unknown")}</p>`);
+  if (st.source) items.push(`<p class="small">from the ${esc(st.source)}</p>`);
   $("findings").innerHTML = items.join("") || "<p>no status file or MQTT telemetry for the page</p>";
-  $("texts").innerHTML = (st.texts || []).slice(-20).reverse().map((t) => `<li>${new Date(t.time_unix * 1000).toLocaleTimeString()} ${t.text}</li>`).join("");
+  // the daemon's words, which may carry what anyone on the link sent it: text, never markup
+  $("texts").innerHTML = (st.texts || []).slice(-20).reverse().map((t) => `<li>${new Date(t.time_unix * 1000).toLocaleTimeString()} ${esc(t.text)}</li>`).join("");
 }
 setInterval(pollStatus, 1000);
 
@@ -310,7 +315,7 @@ $("dives").addEventListener("click", async (ev) => {
 // ---------------------------------------------------------------- start
 (async () => {
   info = await apiJson("api/info");
-  if (info.httpStatus !== 200) { document.body.insertAdjacentHTML("afterbegin", `<p class="bad">${info.error}</p>`); return; }
+  if (info.httpStatus !== 200) { document.body.insertAdjacentHTML("afterbegin", `<p class="bad">${esc(info.error)}</p>`); return; }
   $("title").textContent = "rov-thrust-allocator — " + info.vehicle.name;
   drawVehicle(info.vehicle);
   $("test-max").textContent = info.motor_test_max_s;
