@@ -1,14 +1,17 @@
-"""Imports run one way, down: no cycle between subpackages, none between modules, beyond a listed
-allowance that may only shrink.
+"""Imports run one way, down: no cycle between subpackages, none between modules, and the
+top-level packages import as the architecture says, beyond listed allowances that may only shrink.
 
 The graph is read from the source (`ast`), not by importing it: every import a module makes
 when it runs, at its top or inside a function, except those under `if TYPE_CHECKING:` (they
-never run). An edge goes to the module imported (`from service.params import table` → the
-module `service.params.table`; `from service.params.table import Effect` → the same module). A
-cycle is a strongly connected component of more than one node. The cycles of today are listed in
-`MODULE_CYCLES` and `SUBPACKAGE_CYCLES`: the test fails when a cycle appears that is not inside
-one of them, or one of them takes in another member. Remove an entry (or a member of one) when
-its cycle is gone.
+never run); in a module that calls `importlib.import_module`, every dotted string naming a
+project module counts as an import of it (the command line registers its subcommands so). An
+edge goes to the module imported (`from service.params import table` → the module
+`service.params.table`; `from service.params.table import Effect` → the same module). A cycle is
+a strongly connected component of more than one node. The cycles of today are listed in
+`MODULE_CYCLES` and `SUBPACKAGE_CYCLES`, the imports against the layering in `UPWARD_IMPORTS`:
+the test fails when a cycle appears that is not inside one of them, one of them takes in
+another member, or a new upward import appears. Remove an entry (or a member of one) when it is
+gone.
 """
 
 from __future__ import annotations
@@ -44,6 +47,26 @@ SUBPACKAGE_CYCLES: tuple[frozenset[str], ...] = (
 )
 
 
+# Who may import whom among the top-level packages (docs/interfaces.md, the architecture's
+# table); `demo` runs the simulator and the daemon together.
+MAY_IMPORT: Mapping[str, frozenset[str]] = {
+    "allocator": frozenset(),
+    "mavlink_bridge": frozenset(),
+    "service": frozenset({"allocator", "mavlink_bridge"}),
+    "simulator": frozenset({"allocator", "mavlink_bridge"}),
+    "demo": frozenset({"allocator", "mavlink_bridge", "service", "simulator"}),
+}
+# The imports against that table today: the command line, inside service, reaches up to the
+# simulator and the demo (`rovalloc sim`, `rovalloc demo` registered by module name, and
+# `rovalloc check-config` reading simulation files). May only shrink.
+UPWARD_IMPORTS: frozenset[tuple[str, str]] = frozenset({
+    ("service.cli.check", "simulator.config"),
+    ("service.cli.check", "simulator.errors"),
+    ("service.cli.main", "demo.run"),
+    ("service.cli.main", "simulator.cli"),
+})
+
+
 def _modules() -> dict[str, Path]:
     found: dict[str, Path] = {}
     for package in PACKAGES:
@@ -65,6 +88,9 @@ def _imported(tree: ast.AST, module: str, is_package: bool, modules: Iterable[st
     """The project modules a module imports when it runs (relative imports resolved)."""
     known = set(modules)
     found: set[str] = set()
+    by_name = any(isinstance(n, ast.Attribute | ast.Name) and
+                  getattr(n, "attr", getattr(n, "id", "")) == "import_module"
+                  for n in ast.walk(tree))
     stack: list[ast.AST] = [tree]
     while stack:
         node = stack.pop()
@@ -83,6 +109,9 @@ def _imported(tree: ast.AST, module: str, is_package: bool, modules: Iterable[st
                 # `from a.b import c`: the module a.b.c when there is one, else a.b
                 target = f"{base}.{alias.name}"
                 found.add(target if target in known else base)
+        elif (isinstance(node, ast.Constant) and isinstance(node.value, str)
+              and "." in node.value and by_name):
+            found.add(node.value)  # a module imported by its name (importlib.import_module)
         stack.extend(ast.iter_child_nodes(node))
     return {m for m in found if m in known and m != module}
 
@@ -164,6 +193,12 @@ def test_the_graph_sees_the_imports() -> None:
     assert "service.assist" in graph["service.params.assist_params"]  # a package's __init__
     assert not any(t.startswith(("service", "simulator")) for m, targets in graph.items()
                    if m.startswith("allocator") for t in targets)  # the allocator stands alone
+    # relative, lazy, by name, and not under TYPE_CHECKING, on a planted module
+    planted = ast.parse("from typing import TYPE_CHECKING\nfrom . import b\nif TYPE_CHECKING:\n"
+                        "    import p.c\ndef f():\n    from p.d import x\n"
+                        "    importlib.import_module('p.e')\n")
+    assert _imported(planted, "p.a", False, ["p", "p.a", "p.b", "p.c", "p.d", "p.e"]) == {
+        "p.b", "p.d", "p.e"}
     # the detector finds a planted cycle and nothing in a chain
     assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [frozenset("abc")]
     assert cycles({"a": {"b"}, "b": {"c"}, "c": set()}) == []
@@ -181,3 +216,10 @@ def test_no_new_cycle_between_subpackages() -> None:
             subpackage_of(t) for t in targets if subpackage_of(t) != subpackage_of(module))
     grown = _grown(cycles(graph), SUBPACKAGE_CYCLES)
     assert not grown, f"import cycles between subpackages beyond the allowance: {grown}"
+
+
+def test_packages_import_only_what_the_architecture_allows() -> None:
+    upward = {(module, target) for module, targets in import_graph().items() for target in targets
+              if target.split(".")[0] != module.split(".")[0]
+              and target.split(".")[0] not in MAY_IMPORT[module.split(".")[0]]}
+    assert upward <= UPWARD_IMPORTS, f"against the layering: {sorted(upward - UPWARD_IMPORTS)}"
