@@ -4,7 +4,8 @@ Every action that moves a thruster or changes the autopilot (the thruster test, 
 ``--apply``) needs ``"confirm": true`` in its request (the page asks first), can be turned off
 on the command line, and is judged again by the daemon or the autopilot (arming, preflight,
 bounds): the page adds refusals, never permissions. With an access token every ``/api/``
-request must carry it (header ``X-Rovalloc-Token`` or ``?token=``).
+request must carry it (header ``X-Rovalloc-Token`` or ``?token=``). Every POST must carry a
+JSON body, so that another web site open in the pilot's browser cannot send one (`_cross_site`).
 """
 
 from __future__ import annotations
@@ -61,6 +62,17 @@ def register_service() -> dict[str, Any]:
             "webpage": "", "api": "", "new_page": False, "works_in_relative_paths": True}
 
 
+def _cross_site(request: Request) -> Response | None:
+    """Refuse an action another web site's page could make the pilot's browser send: only a
+    JSON body is taken, and a browser sends a cross-site JSON request only after a CORS
+    preflight, which this server never grants (the origin is not compared: behind BlueOS's
+    proxy the page's origin is BlueOS's)."""
+    kind = request.headers.get("content-type", "").split(";")[0].strip().lower()
+    if kind != "application/json":
+        return _error(415, "actions take a JSON body (Content-Type: application/json)")
+    return None
+
+
 def _error(status: int, text: str) -> Response:
     return json_response({"ok": False, "error": text}, status)
 
@@ -97,6 +109,8 @@ class WebApp:
             return json_response(register_service())
         if not request.path.startswith("/api/"):
             return _error(404, f"no page {request.path[:80]}")
+        if request.method == "POST" and (refused := _cross_site(request)) is not None:
+            return refused
         token = self.settings.token
         if token is not None:
             given = request.headers.get("x-rovalloc-token") or request.query.get("token", "")

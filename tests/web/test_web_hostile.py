@@ -43,9 +43,10 @@ class _Recorder(OutputRecorder):
                                                     for c in range(1, 7))))
 
 
-def _request(url: str, body: bytes | None = None) -> tuple[int, dict[str, Any]]:
+def _request(url: str, body: bytes | None = None,
+             headers: dict[str, str] | None = None) -> tuple[int, dict[str, Any]]:
     request = urllib.request.Request(url, data=body, method="POST" if body is not None else "GET",
-                                     headers={"Content-Type": "application/json"})
+                                     headers=headers or {"Content-Type": "application/json"})
     try:
         with urllib.request.urlopen(request, timeout=10) as reply:
             return reply.status, json.loads(reply.read())
@@ -94,6 +95,9 @@ def test_bad_input_gets_an_answer_and_no_output_gap(
                 _request(url + "api/motor-test",
                          b'{"thruster": 1, "percent": 50, "duration_s": 1, "confirm": true}'),
                 _request(url + "api/nothing"),
+                # what another site's page can make a browser send without a CORS preflight
+                _request(url + "api/motor-test", b'{"thruster": 1, "percent": 50, "confirm": true}',
+                         {"Content-Type": "text/plain"}),
             ]
             garbage = _raw(host, int(port), b"\x00\xff garbage\r\n\r\n")
             huge = _raw(host, int(port), b"GET / HTTP/1.1\r\nX: " + b"a" * 20000 + b"\r\n\r\n")
@@ -127,7 +131,8 @@ def test_bad_input_gets_an_answer_and_no_output_gap(
     # absence from its GCS failsafe): everything it sends stops at the daemon
     assert _PAGE not in outputs.senders and (1, 191) in outputs.senders, outputs.senders
     statuses = [status for status, _ in answers]
-    assert statuses == [400, 422, 422, 400, 409, 404], answers
+    assert statuses == [400, 422, 422, 400, 409, 404, 415], answers
+    assert "JSON body" in answers[6][1]["error"]
     assert "out of range [0, 1], got 7" in answers[1][1]["error"]
     assert "confirm" in answers[3][1]["error"]
     assert "armed" in answers[4][1]["text"]
