@@ -44,9 +44,11 @@ from service.assist.coupling import (
 from service.assist.design import (
     ATTITUDE_TIMING,
     DEPTH_TIMING,
+    DEPTH_TIMING_MEASURED_RATE,
     REFERENCE_DYNAMICS,
     axis_inertias,
     gain_scales,
+    measured_rate_boost,
     sensing_ratio,
 )
 from service.assist.errors import AssistError
@@ -183,13 +185,16 @@ class AssistController:
     def _schedule(self, snapshot: EstimateSnapshot) -> None:
         """Follow the rate the autopilot actually streams at: the gains are scheduled again
         when a loop's factor moved by more than :data:`_RATIO_STEP`."""
-        ratios = (sensing_ratio(ATTITUDE_TIMING, snapshot.attitude_interval_s),
-                  sensing_ratio(DEPTH_TIMING, snapshot.depth_interval_s))
+        depth = (sensing_ratio(DEPTH_TIMING_MEASURED_RATE, snapshot.depth_interval_s)
+                 * measured_rate_boost() if snapshot.depth_rate_measured
+                 else sensing_ratio(DEPTH_TIMING, snapshot.depth_interval_s))
+        ratios = (sensing_ratio(ATTITUDE_TIMING, snapshot.attitude_interval_s), depth)
         if any(abs(new - old) > _RATIO_STEP for new, old in zip(ratios, self._ratios,
                                                                 strict=True)):
             for what, interval, new, old in (
                     ("ATTITUDE", snapshot.attitude_interval_s, ratios[0], self._ratios[0]),
-                    ("depth", snapshot.depth_interval_s, ratios[1], self._ratios[1])):
+                    ("depth and vz" if snapshot.depth_rate_measured else "depth",
+                     snapshot.depth_interval_s, ratios[1], self._ratios[1])):
                 if abs(new - old) > _RATIO_STEP and interval is not None:
                     self._events.append(f"ASSIST: {what} every {interval * 1000.0:.0f} ms, "
                                         f"loops at {new * 100.0:.0f}%")

@@ -43,6 +43,8 @@ transfer, phase unwrapped, up to the control loop's Nyquist frequency.
 from __future__ import annotations
 
 import cmath
+import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 
@@ -53,6 +55,7 @@ __all__ = [
     "ATTITUDE_TIMING",
     "AXES",
     "DEPTH_TIMING",
+    "DEPTH_TIMING_MEASURED_RATE",
     "GAIN_MARGIN_DB",
     "GAIN_REDUCTION_DB",
     "I_ZERO_RATIO",
@@ -70,6 +73,7 @@ __all__ = [
     "gains_for_crossover",
     "loop_margins",
     "loop_transfer",
+    "measured_rate_boost",
     "reference_design",
     "sensing_ratio",
 ]
@@ -248,7 +252,21 @@ ATTITUDE_TIMING = LoopTiming(sample_period_s=0.02, latency_s=0.005, control_peri
 DEPTH_TIMING = LoopTiming(sample_period_s=0.04, latency_s=0.005, control_period_s=0.02,
                           rate_filter_s=0.04)
 
+#: The same with the autopilot's own depth rate (GLOBAL_POSITION_INT vz, its EKF's vertical
+#: speed): no filter of ours on the derivative, so the loop may be faster with the same margins.
+DEPTH_TIMING_MEASURED_RATE = dataclasses.replace(DEPTH_TIMING, rate_filter_s=0.0)
+
 AXES = ("depth", "roll", "pitch", "yaw")
+
+
+@functools.cache
+def measured_rate_boost() -> float:
+    """The depth loop's crossover with the autopilot's vz over the one with the tracker's rate,
+    both by the design rule on the reference vehicle at the nominal margins (about 1.4): the
+    factor by which the depth loop is scheduled up while vz leads (kd × r, kp × r², ki × r³)."""
+    plant = axis_plants(REFERENCE_DYNAMICS)[0]
+    return (design_axis(plant, DEPTH_TIMING_MEASURED_RATE).crossover_rad_s
+            / design_axis(plant, DEPTH_TIMING).crossover_rad_s)
 
 
 def axis_inertias(dynamics: VehicleDynamics) -> tuple[float, float, float, float]:

@@ -115,6 +115,9 @@ class EstimateSnapshot:
     # loops' gains are scheduled on it (service.assist.design.sensing_ratio).
     attitude_interval_s: float | None = None
     depth_interval_s: float | None = None
+    # The depth rate is the autopilot's own (GLOBAL_POSITION_INT vz, its EKF's vertical speed,
+    # no filter of ours) rather than the tracker's differentiated depth.
+    depth_rate_measured: bool = False
 
 
 def _predicted(att: Attitude, now_s: float) -> Attitude:
@@ -136,6 +139,12 @@ def _mean_interval(mean_s: float | None, interval_s: float) -> float | None:
     if not 0.0 <= interval_s <= 1.0:
         return mean_s
     return interval_s if mean_s is None else mean_s + _INTERVAL_GAIN * (interval_s - mean_s)
+
+
+# GLOBAL_POSITION_INT's vz is used as the depth rate while its mean disagreement with the
+# tracker's rate (an exponential mean over about 25 samples, 1 s at 25 Hz) is at most this.
+_VZ_GAP_GAIN = 0.04
+_VZ_GAP_MAX_M_S = 0.15
 
 
 class _Tracker:
@@ -185,6 +194,8 @@ class VehicleEstimate:
         self.rereferenced = 0  # new references of relative_alt taken (home or origin moved)
         self._attitude_interval_s: float | None = None
         self._depth_interval_s: float | None = None
+        self._vz: tuple[float, float] | None = None  # (time_s, m/s down) with relative_alt
+        self._vz_gap_m_s = 0.0  # mean |vz − the tracker's rate| (see feed_relative_alt)
         self.accepted: dict[str, int] = {"ATTITUDE": 0, "SCALED_PRESSURE2": 0,
                                          "GLOBAL_POSITION_INT": 0}
         self.rejected: dict[str, int] = dict.fromkeys(self.accepted, 0)
@@ -218,8 +229,11 @@ class VehicleEstimate:
             cfg.water_density_kg_m3 * cfg.g_m_s2)
         return self._feed_depth(DepthSource.PRESSURE, time_s, depth)
 
-    def feed_relative_alt(self, time_s: float, relative_alt_mm: float) -> bool:
-        """One GLOBAL_POSITION_INT ``relative_alt`` (mm, up); returns whether it was accepted.
+    def feed_relative_alt(self, time_s: float, relative_alt_mm: float,
+                          vz_cm_s: float | None = None) -> bool:
+        """One GLOBAL_POSITION_INT ``relative_alt`` (mm, up) and ``vz`` (cm/s, down: the EKF's
+        vertical speed, the depth rate while this message leads the depth); returns whether
+        the depth was accepted. A vz that is not finite or faster than any vehicle is left out.
 
         ``relative_alt`` is the EKF's height above home: when the autopilot moves home or its
         EKF origin (ArduSub does once a GPS fix sets the origin), every later sample steps by
@@ -252,7 +266,16 @@ class VehicleEstimate:
                     depth = now_m
             else:
                 self._candidate = None
-        return self._feed_depth(DepthSource.RELATIVE_ALT, time_s, depth)
+        accepted = self._feed_depth(DepthSource.RELATIVE_ALT, time_s, depth)
+        vz = None if vz_cm_s is None else vz_cm_s / 100.0
+        self._vz = ((time_s, vz) if accepted and self._source is DepthSource.RELATIVE_ALT
+                    and vz is not None and abs(vz) <= cfg.depth_rate_max_m_s else None)
+        if self._vz is not None:
+            # vz must agree with the depth's own rate: one that does not (an autopilot that
+            # sends 0, a frame mix-up) is not used while the mean disagreement is large.
+            gap = abs(self._vz[1] - self._tracker.rate_m_s)
+            self._vz_gap_m_s += _VZ_GAP_GAIN * (gap - self._vz_gap_m_s)
+        return accepted
 
     def set_surface_pressure(self, press_abs_hpa: float) -> None:
         """Take ``press_abs_hpa`` as the surface reading (e.g. sampled at the surface)."""
@@ -312,14 +335,19 @@ class VehicleEstimate:
         depth_ok = depth_age <= timeout
         if att is not None and 0.0 < att_age <= timeout:
             att = _predicted(att, now_s)
+        vz = self._vz
+        measured = (vz is not None and self._source is DepthSource.RELATIVE_ALT
+                    and vz[0] == self._tracker.time_s and self._vz_gap_m_s <= _VZ_GAP_MAX_M_S)
         return EstimateSnapshot(
             time_s=now_s,
             attitude=att if att_age <= timeout else None,
             attitude_age_s=att_age,
             depth_m=self._tracker.predict(now_s) if depth_ok else None,
-            depth_rate_m_s=self._tracker.rate_m_s if depth_ok else None,
+            depth_rate_m_s=None if not depth_ok else vz[1] if vz is not None and measured
+            else self._tracker.rate_m_s,
             depth_age_s=depth_age,
             depth_source=self._source if depth_ok else None,
             attitude_interval_s=self._attitude_interval_s,
             depth_interval_s=self._depth_interval_s,
+            depth_rate_measured=measured and depth_ok,
         )

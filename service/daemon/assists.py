@@ -112,7 +112,7 @@ class DaemonAssists:
         elif kind == "SCALED_PRESSURE2":
             self.estimate.feed_pressure(rx_s, msg.press_abs)
         else:
-            self.estimate.feed_relative_alt(rx_s, msg.relative_alt)
+            self.estimate.feed_relative_alt(rx_s, msg.relative_alt, msg.vz)
         return True
 
     def stream_requests(self, target_system: int, target_component: int) -> list[Any]:

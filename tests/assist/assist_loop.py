@@ -213,8 +213,8 @@ class ClosedLoop:
         self._rng = np.random.default_rng(seed)
         self.sensors_on = {"attitude": True, "depth": True}
         #: Hook for the EKF's vertical speed: with ``DepthFeed.EKF`` each GLOBAL_POSITION_INT
-        #: also calls this with (reception time s, vz m/s down), e.g.
-        #: ``loop.on_climb_rate = loop.estimate.feed_climb_rate`` once the estimate takes one.
+        #: (whose vz the estimate takes with relative_alt) also calls this with (reception
+        #: time s, vz m/s down).
         self.on_climb_rate: Callable[[float, float], object] | None = None
 
     # -- sensors ---------------------------------------------------------------------------
@@ -248,7 +248,7 @@ class ClosedLoop:
             elif kind == "pressure":
                 self.estimate.feed_pressure(t, values[0])
             else:
-                self.estimate.feed_relative_alt(t, values[0])
+                self.estimate.feed_relative_alt(t, values[0], values[1] * 100.0)
                 if self.on_climb_rate is not None:
                     self.on_climb_rate(t, values[1])
 

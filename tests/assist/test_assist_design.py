@@ -157,3 +157,32 @@ def test_the_controller_follows_the_rate_the_autopilot_streams_at() -> None:
     nominal = AssistGains().roll()
     assert ctl.gains_in_force[1].kd == pytest.approx(nominal.kd * r_att)
     assert ctl.gains_in_force[1].kp == pytest.approx(nominal.kp * r_att**2)
+
+
+def test_the_depth_loop_is_faster_on_the_autopilots_own_vertical_speed() -> None:
+    """With GLOBAL_POSITION_INT's vz as the depth rate the derivative has no filter of ours:
+    the design rule gives a crossover about 1.4 times the tracker's at the same margins, and
+    the controller schedules the depth loop up by that while vz leads."""
+    from service.assist import AssistMode, PilotSticks, VehicleEstimate
+    from service.assist.design import DEPTH_TIMING_MEASURED_RATE, measured_rate_boost
+
+    boost = measured_rate_boost()
+    assert 1.2 < boost < 1.6
+    g = AssistGains().depth().scheduled(boost)
+    m = loop_margins(_PLANTS["depth"], DEPTH_TIMING_MEASURED_RATE, g.kp, g.ki, g.kd)
+    assert m.meets(GAIN_MARGIN_DB, PHASE_MARGIN_DEG, GAIN_REDUCTION_DB), m
+    # the same gains behind the tracker's filter would not keep them
+    tracked = loop_margins(_PLANTS["depth"], DEPTH_TIMING, g.kp, g.ki, g.kd)
+    assert not tracked.meets(GAIN_MARGIN_DB, PHASE_MARGIN_DEG, GAIN_REDUCTION_DB)
+    ctl = AssistController.for_vehicle(load_vehicle(ROOT / "config" / "bluerov2.yaml"))
+    est = VehicleEstimate()
+    t = 0.0
+    for k in range(100):  # ATTITUDE at 50 Hz, GLOBAL_POSITION_INT with vz at 25 Hz
+        t = 0.02 * k
+        est.feed_attitude(t, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        if k % 2 == 0:
+            est.feed_relative_alt(t, -2000.0, 0.0)
+    ctl.request_mode(AssistMode.DEPTH_HOLD, est.snapshot(t))
+    ctl.update(t, PilotSticks(), (0.0,) * 6, est.snapshot(t))
+    assert ctl.sensing_ratios[1] == pytest.approx(boost)
+    assert ctl.gains_in_force[0].kd == pytest.approx(AssistGains().depth().kd * boost)

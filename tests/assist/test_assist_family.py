@@ -89,9 +89,9 @@ def test_sitl_depth_noise_is_uniform_within_its_bound() -> None:
     readings: list[float] = []
     feed = loop.estimate.feed_relative_alt
 
-    def heard(time_s: float, relative_alt_mm: float) -> bool:
+    def heard(time_s: float, relative_alt_mm: float, vz_cm_s: float | None = None) -> bool:
         readings.append(relative_alt_mm)
-        return feed(time_s, relative_alt_mm)
+        return feed(time_s, relative_alt_mm, vz_cm_s)
 
     loop.estimate.feed_relative_alt = heard  # type: ignore[method-assign]
     loop.run(4.0)

@@ -175,3 +175,38 @@ def test_relative_alt_reference_moving_by_584_m_keeps_the_depth_continuous() -> 
     assert snap.depth_source is DepthSource.RELATIVE_ALT
     # continuous and still sinking; off by at most the motion while the step was confirmed
     assert snap.depth_m == pytest.approx(3.0 + 0.01 * 17, abs=0.05)
+
+
+def test_the_ekf_vertical_speed_is_the_depth_rate_while_it_agrees() -> None:
+    est = VehicleEstimate()
+    for i in range(50):  # 2 s at 25 Hz, descending at 0.30 m/s, vz says 0.31 (cm/s units)
+        t = i * 0.04
+        assert est.feed_relative_alt(t, -(1000.0 + 300.0 * t), 31.0)
+    snap = est.snapshot(50 * 0.04 - 0.04)
+    assert snap.depth_rate_measured and snap.depth_rate_m_s == pytest.approx(0.31)
+    # without vz, or with one that is not a number, the tracker's rate
+    est.feed_relative_alt(2.0, -1600.0)
+    snap = est.snapshot(2.0)
+    assert not snap.depth_rate_measured and snap.depth_rate_m_s == pytest.approx(0.3, abs=0.02)
+    est.feed_relative_alt(2.04, -1612.0, math.nan)
+    assert not est.snapshot(2.04).depth_rate_measured
+    # pressure leading (relative_alt not preferred): vz is not the rate of that depth
+    pressure_first = VehicleEstimate(SensingConfig(prefer_relative_alt=False))
+    pressure_first.feed_pressure(0.0, hpa_at(1.0))
+    pressure_first.feed_relative_alt(0.01, -1000.0, 50.0)
+    assert not pressure_first.snapshot(0.02).depth_rate_measured
+
+
+def test_a_vertical_speed_that_disagrees_with_the_depth_is_dropped() -> None:
+    """An autopilot that sends vz 0 while the vehicle descends: within about a second the
+    depth rate is the tracker's again."""
+    est = VehicleEstimate()
+    measured_at = []
+    for i in range(75):  # 3 s at 25 Hz, descending at 0.5 m/s
+        t = i * 0.04
+        est.feed_relative_alt(t, -(1000.0 + 500.0 * t), 0.0)
+        measured_at.append(est.snapshot(t).depth_rate_measured)
+    assert measured_at[5]  # believed at first
+    first_dropped = measured_at.index(False)
+    assert first_dropped * 0.04 <= 1.5 and not any(measured_at[first_dropped:])
+    assert est.snapshot(74 * 0.04).depth_rate_m_s == pytest.approx(0.5, abs=0.02)
