@@ -32,7 +32,7 @@ __all__ = ["BURST", "INPUT_GRACE", "NEAR_US", "OutputPacer"]
 
 BURST = 3.0  # frames the budget can hold: a pilot's bunched frames pass without waiting
 INPUT_GRACE = 1.5  # refresh periods after an input frame before the refresh is due
-NEAR_US = 2  # a command this close to the last frame's on every thruster (µs) is not news
+NEAR_US = 5  # a command this close to the last frame's on every thruster (µs) is not news
 _NEWS_RESERVE = 1.0  # tokens that input which is not news leaves for news
 _EARLY_S = 0.0005  # a timer that fires this close before its deadline counts as on time
 
