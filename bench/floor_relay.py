@@ -6,15 +6,19 @@ router, no logging. `bench/e2e.py` runs it next to the daemon with the same send
 code, and reports every daemon latency as a ratio to this one.
 
 Run: ``python bench/floor_relay.py --listen 127.0.0.1:0 --to 127.0.0.1:PORT``; prints the bound
-port on the first line of stdout, then relays until SIGTERM/SIGINT.
+port on the first line of stdout, then relays until SIGTERM/SIGINT. ``--stage-file PATH``
+records, per MANUAL_CONTROL, when ``recv`` returned and when the ``send`` began
+(CLOCK_MONOTONIC ns, as JSON at exit) for bench/e2e_stages.py.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import signal
 import socket
 import sys
+import time
 from types import FrameType
 
 from pymavlink.dialects.v20 import common as mavlink2
@@ -42,6 +46,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--to", required=True, help="HOST:PORT of the autopilot peer")
     parser.add_argument("--system-id", type=int, default=1)
     parser.add_argument("--component-id", type=int, default=191)
+    parser.add_argument("--stage-file", default=None)
     args = parser.parse_args(argv)
     host, port = args.listen.rsplit(":", 1)
     to_host, to_port = args.to.rsplit(":", 1)
@@ -61,9 +66,12 @@ def main(argv: list[str] | None = None) -> int:
     tx = mavlink2.MAVLink(None, srcSystem=args.system_id, srcComponent=args.component_id)
     ignore_low = [65535] * 8  # channels 1..8: UINT16_MAX = ignore
     tail = [_IGNORE_HIGH] * 4  # channels 15..18
+    stages: list[tuple[int, int]] | None = None if args.stage_file is None else []
+    clock = time.perf_counter_ns
     try:
         while True:
             data = sock.recv(65535)
+            t_recv = clock() if stages is not None else 0
             for msg in rx.parse_buffer(data) or ():
                 if msg.get_type() != "MANUAL_CONTROL":
                     continue
@@ -72,6 +80,8 @@ def main(argv: list[str] | None = None) -> int:
                 )
                 frame = out.pack(tx)
                 tx.seq = (tx.seq + 1) & 0xFF
+                if stages is not None:
+                    stages.append((t_recv, clock()))
                 try:  # noqa: SIM105 (a bare try is cheaper than contextlib.suppress)
                     out_sock.send(frame)
                 except OSError:
@@ -81,6 +91,9 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         sock.close()
         out_sock.close()
+        if stages is not None:
+            with open(args.stage_file, "w") as f:
+                json.dump(stages, f)
 
 
 if __name__ == "__main__":

@@ -40,14 +40,18 @@ def _timed(owner: Any, name: str, stage: str) -> None:
 
 def _install() -> None:
     from mavlink_bridge import endpoint, router, udp
-    from service.assist import controller
-    from service.daemon import assists, control, output
-    from service.pilot import mapping
+    from service.assist import controller, signals
+    from service.daemon import assists, buttons, control, output, pacing
+    from service.pilot import mapping, shaping
 
     _timed(endpoint, "parse_datagram", "decode")
     _timed(router.Router, "route", "route")
     _timed(control.ThrustControl, "on_manual_control", "on_manual_control")
     _timed(mapping.PilotMapper, "wrench_values", "pilot")
+    _timed(buttons.PilotButtons, "on_frame", "buttons")
+    _timed(signals.PilotSticks, "from_manual_control", "sticks")
+    _timed(shaping.SlewLimiter, "shape", "shape")
+    _timed(pacing.OutputPacer, "input_send_at", "pacer")
     _timed(controller.AssistController, "update", "assist_update")
     _timed(assists.DaemonAssists, "allocate", "assists_allocate")
     from allocator import Allocator
