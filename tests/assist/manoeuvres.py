@@ -188,12 +188,14 @@ def yaw_release(loop: ClosedLoop, time_scale: float = 1.0) -> Figures:
 
 
 def surge_sway_after_forward(loop: ClosedLoop, time_scale: float = 1.0) -> Figures:
-    """Full forward in DEPTH HOLD, then full surge and sway in STABILIZE: the largest roll or
-    pitch of the second, with what the first taught the assists."""
+    """Full forward in DEPTH HOLD, then full surge and sway in STABILIZE: the largest roll (and
+    pitch, where a thruster pitches the vehicle: not the standard frame's hull) of the second,
+    with what the first taught the assists."""
     full_forward(loop, time_scale)
     figures = surge_and_sway(loop, time_scale)
+    pitch_levelled = loop.owners[4] is not None
     return {"learned_tilt_deg": max(figures["surge_sway_roll_deg"],
-                                    figures["surge_sway_pitch_deg"]),
+                                    figures["surge_sway_pitch_deg"] if pitch_levelled else 0.0),
             "left_mode": figures["left_mode"]}
 
 
