@@ -7,7 +7,10 @@ A live table shows sticks, demanded / feasible / achieved wrench, scale, thrust 
 thruster, speed and heading (one line per phase instead when stdout is not a terminal). At the
 end the daemon is stopped (it commands neutral on the way out), the demo checks from the
 simulator's own SERVO_OUTPUT_RAW that every thruster sits at neutral, stops the simulator and
-writes a PNG plot (trajectory, thrusts, scale over time).
+writes a PNG plot (trajectory, thrusts, scale over time). Beside them the vehicle's page,
+`rovalloc web`, runs against the demo's daemon (`demo.page`; 127.0.0.1:8080 unless `--web` says
+otherwise) and its address is printed at the start and shown in the table; a taken port is
+reported and the demo carries on without the page, which is stopped before the daemon.
 
 Ctrl-C (SIGINT) or SIGTERM ends it early the same way: no more pilot input, SIGINT to the
 daemon, neutral checked at the simulator, plot of what was recorded; exit status 130.
@@ -29,6 +32,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from allocator import Allocator, AllocatorError, Distribution, Feasibility, Vehicle, load_vehicle
+from demo.page import DEFAULT_WEB_HOST, DEFAULT_WEB_PORT, VehiclePage
 from demo.stack import (
     DEFAULT_SIM_CONFIG,
     DEFAULT_VEHICLE,
@@ -59,6 +63,7 @@ EXIT_OK, EXIT_FAILED, EXIT_CONFIG, EXIT_INTERRUPTED = 0, 1, 2, 130
 _STICK_PERIOD_S = 0.05  # MANUAL_CONTROL at 20 Hz, about what a ground station sends
 _DRAW_PERIOD_S = 0.25
 _TELEMETRY_WAIT_S = 15.0
+_PAGE_WAIT_S = 10.0
 
 
 @dataclass(frozen=True)
@@ -97,7 +102,8 @@ _DESCRIPTION = """\
 Start the loopback simulator and the daemon on free 127.0.0.1 ports, then fly a scripted pilot
 (arm, forward, yaw, sway, dive, a demand beyond the thrusters, sticks centred, disarm) with a
 live table, stop the daemon, check at the simulator that every thruster is neutral and write a
-plot. Ctrl-C ends it early the same way.
+plot. The vehicle's page (rovalloc web) runs beside them; its address is printed at the start.
+Ctrl-C ends it early the same way.
 
 exit status: 0 full run, 1 something failed, 2 bad vehicle or simulator file, 130 interrupted"""
 
@@ -123,6 +129,12 @@ def register(subparsers: Any) -> None:
     p.add_argument("--sim-override-timeout", type=float, default=None, metavar="S",
                    help="the simulator's own command timeout, simulation seconds "
                         "(default: the simulation file's)")
+    p.add_argument("--web", default=f"{DEFAULT_WEB_HOST}:{DEFAULT_WEB_PORT}",
+                   metavar="HOST:PORT",
+                   help="where the vehicle's page (rovalloc web) listens (default "
+                        f"{DEFAULT_WEB_HOST}:{DEFAULT_WEB_PORT}; port 0: the OS chooses); a "
+                        "taken port is reported and the demo runs without the page")
+    p.add_argument("--no-web", action="store_true", help="do not start the vehicle's page")
     p.add_argument("--plain", action="store_true",
                    help="one line per phase even on a terminal (no live table)")
     p.set_defaults(func=run_demo)
@@ -140,8 +152,9 @@ class _Demo:
     """One run: the stack, the station, the script and the screen."""
 
     def __init__(self, args: argparse.Namespace, vehicle: Vehicle, stack: LoopbackStack,
-                 out: TextIO) -> None:
+                 out: TextIO, page: VehiclePage | None = None) -> None:
         self.args = args
+        self.page = page
         self.vehicle = vehicle
         self.stack = stack
         self.out = out
@@ -221,11 +234,15 @@ class _Demo:
         for sig in (signal.SIGINT, signal.SIGTERM):
             loop.add_signal_handler(sig, stop.set)
         outcome = _Outcome()
+        # the page comes up while the station waits for the vehicle
+        page_url = asyncio.create_task(self.page.wait_url(_PAGE_WAIT_S)) if self.page else None
         try:
             self.station = await GroundStation.open(self.stack.gcs_address,
                                                     self.vehicle.n_thrusters)
             if not await self.station.wait_vehicle(_TELEMETRY_WAIT_S):
                 raise StackError("no vehicle telemetry forwarded by the daemon")
+            if page_url is not None:
+                self.show_page(await page_url)
             if not await self.station.command_arm(True):
                 raise StackError("the daemon did not accept the arm command")
             outcome.interrupted = await self.fly(stop)
@@ -236,6 +253,11 @@ class _Demo:
             # every way out: no more pilot input, the daemon commands neutral as it exits
             if self.station is not None:
                 self.station.close()
+            if page_url is not None and not page_url.done():
+                page_url.cancel()
+                await asyncio.gather(page_url, return_exceptions=True)
+            if self.page is not None:  # a ground station of the daemon: it goes first
+                await asyncio.to_thread(self.page.stop)
             sig = signal.SIGINT if outcome.interrupted or stop.is_set() else signal.SIGTERM
             outcome.daemon_exit = await asyncio.to_thread(self.stack.stop_daemon, sig)
             outcome.neutral_pwm = await self._thrusters_after_daemon()
@@ -246,6 +268,16 @@ class _Demo:
         outcome.neutral = outcome.neutral_pwm is not None and all(
             outcome.neutral_pwm[c - 1] == neutral_us for c in self.channels)
         return outcome
+
+    def show_page(self, url: str | None) -> None:
+        """The page's address on its own line, and in the table's link line."""
+        assert self.page is not None
+        if url is None:
+            self.say(f"vehicle page: not started ({self.page.failure()}); "
+                     "the demo carries on without it")
+            return
+        self.links += f"\nvehicle page: {url}"
+        self.say(f"vehicle page: {url}")
 
     async def _thrusters_after_daemon(self) -> tuple[int, ...] | None:
         if self.stack.sim is None or self.stack.sim.poll() is not None:
@@ -297,6 +329,10 @@ def run_demo(args: argparse.Namespace) -> int:
         vehicle_path=args.vehicle, sim_config_path=args.sim_config,
         feasibility=Feasibility(args.feasibility), sim_speed=1.0 / args.duration_scale,
         sim_override_timeout_s=args.sim_override_timeout)
+    web = None if args.no_web else _listen_address(args.web)
+    if web == ("", 0):
+        sys.stderr.write(f"rovalloc demo: --web: expected HOST:PORT, got {args.web!r}\n")
+        return EXIT_CONFIG
     stack = LoopbackStack(options, args.out.resolve().parent / "demo-run")
     out = sys.stdout
     try:
@@ -306,12 +342,16 @@ def run_demo(args: argparse.Namespace) -> int:
         return EXIT_FAILED
     except KeyboardInterrupt:  # start() has stopped what it had started
         return EXIT_INTERRUPTED
+    page = None if web is None else VehiclePage(stack, *web)
     try:
-        demo = _Demo(args, vehicle, stack, out)
+        demo = _Demo(args, vehicle, stack, out, page)
         sim_pid = stack.sim.pid if stack.sim else "-"
         daemon_pid = stack.daemon.pid if stack.daemon else "-"
         demo.say(f"{demo.title}\n{demo.links}\nsimulator pid {sim_pid}, daemon pid {daemon_pid}; "
                  f"script {sum(p.duration_s for p in SCRIPT):.0f} s x {args.duration_scale:g}")
+        if page is not None and (refused := page.start()) is not None:
+            demo.say(f"vehicle page: not started ({refused}); the demo carries on without it")
+            demo.page = None
         outcome = asyncio.run(demo.session())
     except (StackError, BridgeError) as exc:
         sys.stderr.write(f"rovalloc demo: {exc}\n{stack.log_tail(stack.daemon_log)}\n")
@@ -320,5 +360,15 @@ def run_demo(args: argparse.Namespace) -> int:
         sys.stderr.write("rovalloc demo: interrupted\n")
         return EXIT_INTERRUPTED
     finally:
+        if page is not None:
+            page.stop()
         stack.stop()
     return demo.report(outcome)
+
+
+def _listen_address(text: str) -> tuple[str, int]:
+    """HOST:PORT parsed; ("", 0) when it is not one."""
+    host, sep, port = text.rpartition(":")
+    if not sep or not host or not port.isdigit() or int(port) > 65535:
+        return ("", 0)
+    return (host, int(port))

@@ -55,7 +55,9 @@ __all__ = [
     "LoopbackStack",
     "StackError",
     "StackOptions",
+    "child_env",
     "daemon_command",
+    "end_process",
     "free_udp_port",
     "merge_config",
     "read_status",
@@ -129,6 +131,28 @@ def daemon_command(config_path: Path, autopilot_port: int, status_path: Path) ->
             "--config", str(config_path), "--gcs", "udpin:127.0.0.1:0",
             "--autopilot", f"udpout:127.0.0.1:{autopilot_port}",
             "--status-file", str(status_path)]
+
+
+def child_env() -> dict[str, str]:
+    """The environment of a child process of the stack: unbuffered, this tree importable."""
+    path = os.pathsep.join(p for p in (str(_IMPORT_ROOT), os.environ.get("PYTHONPATH")) if p)
+    return {**os.environ, "PYTHONUNBUFFERED": "1", "PYTHONPATH": path}
+
+
+def end_process(proc: subprocess.Popen[bytes] | None, sig: signal.Signals,
+                timeout_s: float) -> int | None:
+    """Signal `proc` (when still running) and wait; SIGKILL after `timeout_s`. Its exit status
+    (None: no process)."""
+    if proc is None:
+        return None
+    if proc.poll() is None:
+        proc.send_signal(sig)
+        try:
+            proc.wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            proc.kill()  # it ignored the signal: do not leave it behind
+            proc.wait(5.0)
+    return proc.returncode
 
 
 def read_status(path: Path) -> dict[str, Any]:
@@ -238,8 +262,7 @@ class LoopbackStack:
 
     @staticmethod
     def _child_env() -> dict[str, str]:
-        path = os.pathsep.join(p for p in (str(_IMPORT_ROOT), os.environ.get("PYTHONPATH")) if p)
-        return {**os.environ, "PYTHONUNBUFFERED": "1", "PYTHONPATH": path}
+        return child_env()
 
     def sim_argv(self) -> list[str]:
         """The simulator's command line."""
@@ -359,16 +382,7 @@ class LoopbackStack:
     @staticmethod
     def _end(proc: subprocess.Popen[bytes] | None, sig: signal.Signals,
              timeout_s: float) -> int | None:
-        if proc is None:
-            return None
-        if proc.poll() is None:
-            proc.send_signal(sig)
-            try:
-                proc.wait(timeout_s)
-            except subprocess.TimeoutExpired:
-                proc.kill()  # it ignored the signal: do not leave it behind
-                proc.wait(5.0)
-        return proc.returncode
+        return end_process(proc, sig, timeout_s)
 
     def stop_daemon(self, sig: signal.Signals = signal.SIGTERM,
                     timeout_s: float = _STOP_TIMEOUT_S) -> int | None:

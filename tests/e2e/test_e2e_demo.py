@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import queue
 import re
@@ -10,6 +11,7 @@ import subprocess
 import sys
 import threading
 import time
+import urllib.request
 from pathlib import Path
 
 import pytest
@@ -26,7 +28,7 @@ PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 def _demo(out: Path, *args: str) -> subprocess.Popen[str]:
     return subprocess.Popen(
         [sys.executable, "-m", "service.cli.main", "demo", "--vehicle", str(VEHICLE_FILE),
-         "--out", str(out), *args],
+         "--out", str(out), "--web", "127.0.0.1:0", *args],
         cwd=REPO_ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
         env={**os.environ, "PYTHONUNBUFFERED": "1", "TERM": "xterm"})
 
@@ -34,10 +36,38 @@ def _demo(out: Path, *args: str) -> subprocess.Popen[str]:
 def test_demo_runs_to_completion_and_writes_the_plot(tmp_path: Path, vehicle: Vehicle) -> None:
     out = tmp_path / "plots" / "demo.png"
     proc = _demo(out, "--duration-scale", "0.2")
+    output: list[str] = []
     try:
-        text, _ = proc.communicate(timeout=90)
+        lines, pump = _lines(proc)
+        url = None
+        deadline = time.monotonic() + 30
+        while url is None and time.monotonic() < deadline:
+            output.append(lines.get(timeout=30))
+            if found := re.match(r"vehicle page: (http://127\.0\.0\.1:\d+/)$", output[-1]):
+                url = found.group(1)
+        assert url is not None, "".join(output)
+        # the page answers while the demo flies, and shows this vehicle
+        with urllib.request.urlopen(url, timeout=10) as response:
+            assert response.status == 200
+            assert b"<html" in response.read().lower()
+        with urllib.request.urlopen(url + "api/info", timeout=10) as response:
+            assert json.load(response)["vehicle"]["name"] == vehicle.name
+        # and it hears the demo's daemon
+        connected = False
+        while not connected and time.monotonic() < deadline:
+            with urllib.request.urlopen(url + "api/status", timeout=10) as response:
+                connected = json.load(response)["connected"]
+            time.sleep(0.2)
+        assert connected, "the page never heard the demo's daemon"
+        assert proc.poll() is None, "the demo ended before the page was read"
+        proc.wait(90)
     finally:
         proc.kill()
+        proc.wait(10)
+    pump.join(10)
+    while not lines.empty():
+        output.append(lines.get())
+    text = "".join(output)
     print(text)
     assert proc.returncode == 0, text
     # not a terminal: one line per phase, in order

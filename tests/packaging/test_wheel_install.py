@@ -83,7 +83,7 @@ def test_a_short_demo_runs_from_an_empty_directory(
         installed: tuple[Path, dict[str, str]], tmp_path: Path) -> None:
     target, env = installed
     out = _run([str(target / "bin" / "rovalloc"), "demo", "--duration-scale", "0.05",
-                "--out", "demo.png"], tmp_path, env, 120)
+                "--out", "demo.png", "--web", "127.0.0.1:0"], tmp_path, env, 120)
     assert "thrusters neutral" in out
     assert (tmp_path / "demo.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert (tmp_path / "demo-run" / "daemon.yaml").is_file()

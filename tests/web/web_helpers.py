@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import os
 import subprocess
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from demo.page import web_command
 from demo.stack import LoopbackStack
 from tests.e2e.e2e_helpers import drain
 from tests.support.procs import MavPeer
@@ -54,13 +54,8 @@ class WebStack:
 def web_argv(config_path: Path, gcs_address: tuple[str, int], status_path: Path,
              autopilot_port: int | None = None, *extra: str) -> list[str]:
     """`rovalloc web` against a daemon's ground-station link, on a port the OS picks."""
-    host, port = gcs_address
-    argv = [sys.executable, "-m", "service.cli.main", "web", "--config", str(config_path),
-            "--daemon", f"udpout:{host}:{port}", "--listen", "127.0.0.1:0",
-            "--status-file", str(status_path), "--log-level", "WARNING", *extra]
-    if autopilot_port is not None:
-        argv += ["--autopilot", f"udpout:127.0.0.1:{autopilot_port}"]
-    return argv
+    return [*web_command(config_path, gcs_address, status_path,
+                         autopilot_port=autopilot_port), *extra]
 
 
 def start_web(argv: list[str], cwd: Path) -> tuple[subprocess.Popen[str], str]:
