@@ -30,7 +30,8 @@ from tests.support.fake_autopilot import FakeArduSub
 REPO = Path(__file__).resolve().parents[2]
 NEUTRAL = [1500] * 6
 # The daemon's tasks as its module docstring names them; each one must be crashed below.
-DOCUMENTED = {"output", "preflight", "heartbeat", "telemetry", "status", "rebuild", "mqtt", "stop"}
+DOCUMENTED = {"output", "preflight", "heartbeat", "telemetry", "live", "dives", "status", "rebuild",
+              "mqtt", "stop"}
 
 TaskFactory = Callable[[], Awaitable[None]]
 
