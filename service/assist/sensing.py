@@ -142,7 +142,8 @@ def _mean_interval(mean_s: float | None, interval_s: float) -> float | None:
 
 
 # GLOBAL_POSITION_INT's vz is used as the depth rate while its mean disagreement with the
-# tracker's rate (an exponential mean over about 25 samples, 1 s at 25 Hz) is at most this.
+# tracker's rate (an exponential mean over about 25 samples, 1 s at 25 Hz) is at most this;
+# once dropped, again when it is back within half of it.
 _VZ_GAP_GAIN = 0.04
 _VZ_GAP_MAX_M_S = 0.15
 
@@ -196,6 +197,7 @@ class VehicleEstimate:
         self._depth_interval_s: float | None = None
         self._vz: tuple[float, float] | None = None  # (time_s, m/s down) with relative_alt
         self._vz_gap_m_s = 0.0  # mean |vz − the tracker's rate| (see feed_relative_alt)
+        self._vz_trusted = True
         self.accepted: dict[str, int] = {"ATTITUDE": 0, "SCALED_PRESSURE2": 0,
                                          "GLOBAL_POSITION_INT": 0}
         self.rejected: dict[str, int] = dict.fromkeys(self.accepted, 0)
@@ -275,6 +277,9 @@ class VehicleEstimate:
             # sends 0, a frame mix-up) is not used while the mean disagreement is large.
             gap = abs(self._vz[1] - self._tracker.rate_m_s)
             self._vz_gap_m_s += _VZ_GAP_GAIN * (gap - self._vz_gap_m_s)
+            # with hysteresis, so that the depth loop's gains do not flap at the bound
+            limit = _VZ_GAP_MAX_M_S if self._vz_trusted else 0.5 * _VZ_GAP_MAX_M_S
+            self._vz_trusted = self._vz_gap_m_s <= limit
         return accepted
 
     def set_surface_pressure(self, press_abs_hpa: float) -> None:
@@ -337,7 +342,7 @@ class VehicleEstimate:
             att = _predicted(att, now_s)
         vz = self._vz
         measured = (vz is not None and self._source is DepthSource.RELATIVE_ALT
-                    and vz[0] == self._tracker.time_s and self._vz_gap_m_s <= _VZ_GAP_MAX_M_S)
+                    and vz[0] == self._tracker.time_s and self._vz_trusted)
         return EstimateSnapshot(
             time_s=now_s,
             attitude=att if att_age <= timeout else None,

@@ -210,3 +210,11 @@ def test_a_vertical_speed_that_disagrees_with_the_depth_is_dropped() -> None:
     first_dropped = measured_at.index(False)
     assert first_dropped * 0.04 <= 1.5 and not any(measured_at[first_dropped:])
     assert est.snapshot(74 * 0.04).depth_rate_m_s == pytest.approx(0.5, abs=0.02)
+    # vz right again: trusted once the mean disagreement is back within half the bound
+    back = []
+    for i in range(75, 200):
+        t = i * 0.04
+        est.feed_relative_alt(t, -(1000.0 + 500.0 * t), 50.0)
+        back.append(est.snapshot(t).depth_rate_measured)
+    regained = back.index(True)
+    assert 0.4 <= regained * 0.04 <= 3.0 and all(back[regained:])
