@@ -32,14 +32,17 @@ def test_the_page_reads_the_daemon_over_mqtt_without_its_status_file(
     argv.remove(str(daemon.status_path))
     web, url = start_web(argv, tmp_path)
     try:
+        # The preflight moves on (waiting, then passed) while the page listens: wait until the
+        # page tells the state the daemon's own status file has, read each time afresh.
         deadline = time.monotonic() + 15.0
         status = _status(url)
-        while not (status.get("source") == "mqtt" and status.get("preflight")):
-            assert time.monotonic() < deadline, status
+        while not (status.get("source") == "mqtt" and status.get("preflight")
+                   and status["preflight"]["state"] == daemon.status()["preflight"]["state"]):
+            assert time.monotonic() < deadline, (status, daemon.status()["preflight"])
             time.sleep(0.2)
             status = _status(url)
     finally:
         stop_web(web)
     assert status["mqtt"] == {"connected": True, "state": "online"}
-    assert status["preflight"]["state"] == daemon.status()["preflight"]["state"]
+    assert status["preflight"]["state"] in {"waiting", "reading", "passed", "refused"}
     assert status["failsafe_action"]["action"] == "neutral"
