@@ -253,9 +253,10 @@ class AssistController:
         # moment of the horizontals' force off the file's arm is fed forward (service.assist.
         # coupling), learned from what these loops supplied while steady.
         levelling = self._levelling(sticks)
-        self._learn_arm(dt, att, feedback, levelling, blocked)
+        horizontal = self._horizontal_now(pilot, feedback)
+        self._learn_arm(dt, att, feedback, levelling, blocked, horizontal)
         self._levelled = levelling
-        arm_ff = self.arm.feed_forward(*self._horizontal_now(pilot, feedback))
+        arm_ff = self.arm.feed_forward(*horizontal)
         for dof, pid, angle, rate, slot in (
                 (_K, self._roll, att.roll_rad, att.p_rad_s, 1),
                 (_M, self._pitch, att.pitch_rad, att.q_rad_s, 2)):
@@ -307,7 +308,8 @@ class AssistController:
         return pilot[_X] * fraction, pilot[_Y] * fraction
 
     def _learn_arm(self, dt: float, att: Attitude, feedback: SaturationFeedback,
-                   levelling: tuple[bool, bool], blocked: Sequence[int]) -> None:
+                   levelling: tuple[bool, bool], blocked: Sequence[int],
+                   horizontal: tuple[float, float]) -> None:
         """Last cycle's levelling moments, once the vehicle has been steady a while, to the
         arm estimate; a change of the estimate moves from the integrators into the
         feed-forward."""
@@ -324,7 +326,7 @@ class AssistController:
         x, y = feedback.horizontal
         change = self.arm.observe(dt, x, y, k, m)
         if change:
-            x_now, y_now = self._last_pilot_h  # what the feed-forward will multiply
+            x_now, y_now = horizontal  # what the feed-forward multiplies this cycle
             self._roll.reset(self._roll.integrator - change * y_now)
             self._pitch.reset(self._pitch.integrator + change * x_now)
 
