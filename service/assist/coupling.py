@@ -29,9 +29,9 @@ with ``c_K``, ``c_M`` the steady trim (a lateral centre of mass, a tether), whic
 integrators hold anyway but which must not be read as ``a``. One ``a`` for both axes (one
 plane), so the forward flight of a DEPTH HOLD teaches the sway of a later STABILIZE. The
 estimate is bounded (``arm_max_m``); its covariance is capped at the prior so that a long
-hover without horizontal force does not wind it up. A change of the estimate is moved out of the
-integrators into the feed-forward in the same cycle (``handover``), so learning never steps the
-total moment.
+hover without horizontal force does not wind it up. The controller moves each change of the
+estimate out of the integrators into the feed-forward in the same cycle (:meth:`observe` returns
+it), so learning never steps the total moment.
 """
 
 from __future__ import annotations
