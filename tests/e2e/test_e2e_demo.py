@@ -39,13 +39,10 @@ def test_demo_runs_to_completion_and_writes_the_plot(tmp_path: Path, vehicle: Ve
     output: list[str] = []
     try:
         lines, pump = _lines(proc)
-        url = None
         deadline = time.monotonic() + 30
-        while url is None and time.monotonic() < deadline:
-            output.append(lines.get(timeout=30))
-            if found := re.match(r"vehicle page: (http://127\.0\.0\.1:\d+/)$", output[-1]):
-                url = found.group(1)
-        assert url is not None, "".join(output)
+        found = _first_line(lines, output, r"vehicle page: (http://127\.0\.0\.1:\d+/)$")
+        assert found is not None, "".join(output)
+        url = found.group(1)
         # the page answers while the demo flies, and shows this vehicle
         with urllib.request.urlopen(url, timeout=10) as response:
             assert response.status == 200
@@ -105,6 +102,18 @@ def _lines(proc: subprocess.Popen[str]) -> tuple[queue.Queue[str], threading.Thr
     return lines, thread
 
 
+def _first_line(lines: queue.Queue[str], output: list[str], pattern: str,
+                timeout_s: float = 30.0) -> re.Match[str] | None:
+    """The first line of the demo's output (kept in ``output``) that ``pattern`` matches from
+    its start, within ``timeout_s``; None if none did."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        output.append(lines.get(timeout=timeout_s))
+        if found := re.match(pattern, output[-1]):
+            return found
+    return None
+
+
 def test_ctrl_c_ends_the_demo_with_thrusters_neutral(tmp_path: Path, vehicle: Vehicle) -> None:
     # the simulator's own command timeout is made long, so neutral can only come from the daemon
     proc = _demo(tmp_path / "demo.png", "--duration-scale", "0.5",
@@ -112,13 +121,10 @@ def test_ctrl_c_ends_the_demo_with_thrusters_neutral(tmp_path: Path, vehicle: Ve
     output: list[str] = []
     try:
         lines, pump = _lines(proc)
-        port = None
         deadline = time.monotonic() + 30
-        while port is None and time.monotonic() < deadline:
-            output.append(lines.get(timeout=30))
-            if found := re.search(r"simulator udpin:127\.0\.0\.1:(\d+)", output[-1]):
-                port = int(found.group(1))
-        assert port is not None, "".join(output)
+        found = _first_line(lines, output, r".*simulator udpin:127\.0\.0\.1:(\d+)")
+        assert found is not None, "".join(output)
+        port = int(found.group(1))
         neutral = [vehicle.pwm_neutral_us] * vehicle.n_thrusters
 
         def thrusters(msg: object) -> list[int]:
