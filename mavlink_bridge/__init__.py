@@ -1,4 +1,5 @@
-"""MAVLink 2 over UDP on the asyncio loop: endpoints, signing, routing, message builders.
+"""MAVLink 2 over UDP on the asyncio loop: endpoints, signing, routing, message builders; an
+in-memory network as the UDP transport's twin (`mavlink_bridge.memory`).
 
 Imports pymavlink only (its v20 common dialect, imported directly — no process-wide
 MAVLINK20/MAVLINK_DIALECT environment switches).
@@ -10,12 +11,14 @@ from mavlink_bridge.counters import Counters, LinkCounters
 from mavlink_bridge.endpoint import (
     DEFAULT_MAX_REMOTES,
     DEFAULT_PEER_TIMEOUT_S,
+    Clock,
     MavlinkEndpoint,
     MessageHandler,
     Peer,
 )
 from mavlink_bridge.errors import BridgeError, EndpointURLError, SigningKeyError
 from mavlink_bridge.fast_codec import FrameEncoder, decode_frame
+from mavlink_bridge.memory import MemoryNetwork
 from mavlink_bridge.messages import (
     MAV_CMD_DO_SET_ACTUATOR,
     RC_CHANNELS,
@@ -59,6 +62,7 @@ __all__ = [
     "RC_RELEASE_LOW",
     "STATUSTEXT_LEN",
     "BridgeError",
+    "Clock",
     "Counters",
     "EndpointKind",
     "EndpointURL",
@@ -66,6 +70,7 @@ __all__ = [
     "FrameEncoder",
     "LinkCounters",
     "MavlinkEndpoint",
+    "MemoryNetwork",
     "MessageError",
     "MessageHandler",
     "Peer",

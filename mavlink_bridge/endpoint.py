@@ -10,6 +10,11 @@ Each datagram carries the time it reached the host (the kernel's receive timesta
 `mavlink_bridge.udp`): inside ``on_message``, ``endpoint.rx_time_s`` says how old the frame is,
 so input that waited out a stall is not taken for fresh.
 
+Transport: a UDP socket, or a socket of an in-memory network (`mavlink_bridge.memory`, the
+twin that lets peers run in one event loop, on simulated time). The endpoint's clock
+(``clock``, the monotonic clock by default) dates what the transport does not and expires
+silent peers; give it the loop's clock when the loop keeps simulated time.
+
 Send path: one reused ``MAVLink`` encoder with our ids (and signing state,
 `mavlink_bridge.outgoing`), then ``sendto`` to each peer (or to one,
 :meth:`MavlinkEndpoint.send_to`). Nothing on either path raises into the caller or the event
@@ -22,13 +27,14 @@ import asyncio
 import logging
 import time
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, Protocol
 
 from pymavlink.dialects.v20 import common as mavlink2
 
 from mavlink_bridge.counters import LinkCounters
 from mavlink_bridge.errors import BridgeError
 from mavlink_bridge.fast_codec import FrameEncoder, new_parser, parse_datagram
+from mavlink_bridge.memory import MemoryNetwork
 from mavlink_bridge.outgoing import OutgoingFrames
 from mavlink_bridge.ratelimit import RateLimitedLog
 from mavlink_bridge.remotes import Remote, RemoteTable
@@ -50,6 +56,25 @@ DEFAULT_PEER_TIMEOUT_S = 10.0  # ten missed heartbeats of a ground station
 _MAGIC_V2 = 0xFD
 _IFLAG_SIGNED = 0x01
 
+Clock = Callable[[], float]
+"""Seconds on a monotonic clock (`time.monotonic`, or an event loop's simulated time)."""
+
+
+class DatagramSocket(Protocol):
+    """What the endpoint needs of its transport (a UDP socket or an in-memory one)."""
+
+    kernel_timestamps: bool
+
+    @property
+    def local_address(self) -> tuple[str, int]: ...
+
+    @property
+    def peer_address(self) -> tuple[str, int]: ...
+
+    def sendto(self, data: bytes | bytearray, address: Any = None) -> OSError | None: ...
+
+    def close(self) -> None: ...
+
 
 class MavlinkEndpoint:
     """A MAVLink 2 UDP link. Build with :meth:`open`; close with :meth:`close` (idempotent).
@@ -65,7 +90,8 @@ class MavlinkEndpoint:
                  source_component: int, on_message: MessageHandler,
                  signing: SigningConfig | None = None,
                  max_remotes: int = DEFAULT_MAX_REMOTES,
-                 peer_timeout_s: float | None = DEFAULT_PEER_TIMEOUT_S) -> None:
+                 peer_timeout_s: float | None = DEFAULT_PEER_TIMEOUT_S,
+                 clock: Clock = time.monotonic) -> None:
         """Use :meth:`open`; the constructor does no I/O."""
         if not 1 <= source_system <= 255 or not 0 <= source_component <= 255:
             raise BridgeError(f"{name}: source ids must be system 1..255, component 0..255, "
@@ -78,13 +104,14 @@ class MavlinkEndpoint:
         self.url = url
         self.counters = LinkCounters()
         self.signing = signing
+        self.clock = clock
         self.rx_time_s = 0.0
-        """Monotonic time the datagram being handled reached this host (inside on_message)."""
+        """Time (``clock``) the datagram being handled reached this host (inside on_message)."""
         self._on_message = on_message
         self._max_remotes = max_remotes
         self._remotes = RemoteTable(new_parser, max_remotes, peer_timeout_s)
         self._fixed_peer: Peer | None = None
-        self._socket: TimestampedUdpSocket | None = None
+        self._socket: DatagramSocket | None = None
         self._expiry: asyncio.TimerHandle | None = None
         self._closed = False
         self._rl = RateLimitedLog(_log)
@@ -97,7 +124,9 @@ class MavlinkEndpoint:
                    source_component: int, on_message: MessageHandler,
                    signing: SigningConfig | None = None,
                    max_remotes: int = DEFAULT_MAX_REMOTES,
-                   peer_timeout_s: float | None = DEFAULT_PEER_TIMEOUT_S) -> MavlinkEndpoint:
+                   peer_timeout_s: float | None = DEFAULT_PEER_TIMEOUT_S,
+                   clock: Clock = time.monotonic,
+                   network: MemoryNetwork | None = None) -> MavlinkEndpoint:
         """Bind (udpin) or connect (udpout) a UDP socket and start receiving.
 
         Args:
@@ -110,6 +139,9 @@ class MavlinkEndpoint:
                 (remotes that never sent a valid frame before those that did).
             peer_timeout_s: udpin: a remote that sent no accepted frame for this long is no
                 longer sent to (None: never expire).
+            clock: the time of the datagrams the transport does not date, and of peer expiry.
+            network: an in-memory network to open the socket on instead of UDP (its datagrams
+                are dated by the loop's clock: pass ``clock=loop.time`` with it).
 
         Raises:
             EndpointURLError: bad URL text.
@@ -118,12 +150,19 @@ class MavlinkEndpoint:
         parsed = url if isinstance(url, EndpointURL) else parse_endpoint_url(url)
         endpoint = cls(parsed, name=name, source_system=source_system,
                        source_component=source_component, on_message=on_message,
-                       signing=signing, max_remotes=max_remotes, peer_timeout_s=peer_timeout_s)
+                       signing=signing, max_remotes=max_remotes, peer_timeout_s=peer_timeout_s,
+                       clock=clock)
         udpout = parsed.kind is EndpointKind.UDPOUT
+        sock: DatagramSocket
         try:
-            sock = await TimestampedUdpSocket.open(
-                parsed.host, parsed.port, connect=udpout, sink=endpoint._datagram_received,
-                on_error=endpoint._error_received)
+            if network is not None:
+                sock = network.open(parsed.host, parsed.port, connect=udpout,
+                                    sink=endpoint._datagram_received,
+                                    on_error=endpoint._error_received)
+            else:
+                sock = await TimestampedUdpSocket.open(
+                    parsed.host, parsed.port, connect=udpout, sink=endpoint._datagram_received,
+                    on_error=endpoint._error_received)
         except OSError as exc:
             raise BridgeError(f"{name}: cannot open {parsed}: {exc}") from exc
         endpoint._socket = sock
@@ -171,7 +210,7 @@ class MavlinkEndpoint:
         self._expiry = loop.call_later(min(1.0, timeout_s / 4), self._expire_peers)
 
     def _expire_peers(self) -> None:
-        for peer in self._remotes.expire(time.monotonic()):
+        for peer in self._remotes.expire(self.clock()):
             self.counters.expired_peers += 1
             self._rl.log(logging.INFO, "expire", "%s: %s:%d silent for %.0f s, no longer sent to",
                          self.name, peer[0], peer[1], self._remotes.peer_timeout_s)
@@ -287,7 +326,7 @@ class MavlinkEndpoint:
     def _datagram_received(self, data: bytes, addr: Any, rx_time_s: float | None = None) -> None:
         counters = self.counters
         counters.datagrams += 1
-        self.rx_time_s = time.monotonic() if rx_time_s is None else rx_time_s
+        self.rx_time_s = self.clock() if rx_time_s is None else rx_time_s
         peer: Peer = addr if len(addr) == 2 else (addr[0], addr[1])
         remote, evicted = self._remotes.get(peer)
         if evicted is not None:
