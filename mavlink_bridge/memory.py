@@ -89,12 +89,16 @@ class MemoryNetwork:
     Args:
         latency_s: each datagram arrives this long after it was sent (0: on the next pass of the
             loop, still after the sender's callback returns, as over a socket).
+        loop: the event loop the datagrams travel on (None: the loop running at the first
+            `open`); a peer may send while the loop is not running, the datagram waits.
     """
 
-    def __init__(self, latency_s: float = 0.0) -> None:
+    def __init__(self, latency_s: float = 0.0,
+                 loop: asyncio.AbstractEventLoop | None = None) -> None:
         if not latency_s >= 0.0:
             raise BridgeError(f"memory network latency must be >= 0 s, got {latency_s!r}")
         self.latency_s = latency_s
+        self._loop = loop
         self.delivered = 0
         self.dropped = 0  # sent to a port nobody bound
         self._bound: dict[int, MemorySocket] = {}
@@ -110,6 +114,8 @@ class MemoryNetwork:
         """
         if not 0 <= port <= _PORT_MAX:
             raise OSError(f"port {port} out of range")
+        if self._loop is None:
+            self._loop = asyncio.get_running_loop()
         if connect:
             address, peer = ("127.0.0.1", self._free_port()), (host, port)
         else:
@@ -139,7 +145,8 @@ class MemoryNetwork:
         if receiver is None:
             self.dropped += 1
             return
-        loop = asyncio.get_running_loop()
+        loop = self._loop
+        assert loop is not None, "a socket is open, so the loop is known"
         if self.latency_s > 0.0:
             loop.call_later(self.latency_s, self._arrive, receiver, data, source)
         else:
@@ -147,4 +154,5 @@ class MemoryNetwork:
 
     def _arrive(self, receiver: MemorySocket, data: bytes, source: tuple[str, int]) -> None:
         self.delivered += 1
-        receiver.receive(data, source, asyncio.get_running_loop().time())
+        assert self._loop is not None
+        receiver.receive(data, source, self._loop.time())

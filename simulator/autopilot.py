@@ -46,6 +46,7 @@ from typing import Any
 from mavlink_bridge import (
     MAV_CMD_DO_SET_ACTUATOR,
     MavlinkEndpoint,
+    MemoryNetwork,
     Peer,
     RateLimitedLog,
     command_ack,
@@ -171,12 +172,17 @@ class SimAutopilot:
         return self.ardusub_parts.vehicle
 
     @classmethod
-    async def open(cls, config: SimConfig, options: AutopilotOptions) -> SimAutopilot:
-        """Build the autopilot and bind its endpoint (raises BridgeError if it cannot)."""
+    async def open(cls, config: SimConfig, options: AutopilotOptions,
+                   network: MemoryNetwork | None = None) -> SimAutopilot:
+        """Build the autopilot and bind its endpoint (raises BridgeError if it cannot).
+
+        ``network``: listen on an in-memory network instead of UDP (its peers in this loop).
+        """
         autopilot = cls(config, options)
         autopilot.endpoint = await MavlinkEndpoint.open(
             options.listen, name="sim", source_system=autopilot.system_id,
             source_component=options.component_id, on_message=autopilot._on_message,
+            clock=asyncio.get_running_loop().time, network=network,
         )
         return autopilot
 

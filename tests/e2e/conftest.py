@@ -1,7 +1,9 @@
-"""Fixtures for the end-to-end tests: simulator and daemon processes, a ground-station peer.
+"""Fixtures for the end-to-end tests: simulator and daemon, a ground-station peer.
 
-The processes are started by `demo.stack.LoopbackStack` (the same launcher
-`rovalloc demo` uses); the ground station is a plain pymavlink peer in the test process.
+`start_stack` starts processes with `demo.stack.LoopbackStack` (the same launcher `rovalloc
+demo` uses), on real time over UDP; `start_sim_stack` builds the same stack in this process on
+simulated time (`tests.support.simstack.SimStack`: one event loop, an in-memory network). The
+ground station is a plain pymavlink peer of either (`gcs_for`, `sim_peer_for`).
 """
 
 from __future__ import annotations
@@ -16,8 +18,10 @@ from allocator import Vehicle, load_vehicle
 from demo.stack import DEFAULT_SIM_CONFIG, LoopbackStack, StackOptions
 from simulator import SimConfig, load_sim_config
 from tests.support.procs import VEHICLE_FILE, MavPeer
+from tests.support.simstack import SimStack
 
 StackFactory = Callable[..., LoopbackStack]
+SimStackFactory = Callable[..., SimStack]
 
 
 @pytest.fixture(scope="session")
@@ -53,12 +57,36 @@ def start_stack(tmp_path: Path) -> Iterator[StackFactory]:
 
 
 @pytest.fixture
-def gcs_for() -> Iterator[Callable[[LoopbackStack], MavPeer]]:
+def start_sim_stack(tmp_path: Path) -> Iterator[SimStackFactory]:
+    """Factory: start_sim_stack(**StackOptions fields) -> a started stack on simulated time;
+    all stopped at teardown."""
+    started: list[SimStack] = []
+
+    def _make(**options: Any) -> SimStack:
+        options.setdefault("vehicle_path", VEHICLE_FILE)
+        stack = SimStack(StackOptions(**options), tmp_path / f"sim{len(started)}")
+        started.append(stack)
+        return stack.start()
+
+    yield _make
+    for stack in started:
+        stack.stop()
+
+
+def _peer(stack: LoopbackStack | SimStack, component: int,
+          remote: tuple[str, int]) -> MavPeer:
+    if isinstance(stack, SimStack):
+        return stack.peer(system=255, component=component, remote=remote)
+    return MavPeer(system=255, component=component, remote=remote)
+
+
+@pytest.fixture
+def gcs_for() -> Iterator[Callable[[LoopbackStack | SimStack], MavPeer]]:
     """Factory: a ground-station peer (system 255) of a stack's daemon that said hello."""
     peers: list[MavPeer] = []
 
-    def _make(stack: LoopbackStack) -> MavPeer:
-        peer = MavPeer(system=255, component=190, remote=stack.gcs_address)
+    def _make(stack: LoopbackStack | SimStack) -> MavPeer:
+        peer = _peer(stack, 190, stack.gcs_address)
         peers.append(peer)
         peer.send(peer.mav.heartbeat_encode(6, 8, 0, 0, 4))  # MAV_TYPE_GCS, AUTOPILOT_INVALID
         return peer
@@ -69,12 +97,12 @@ def gcs_for() -> Iterator[Callable[[LoopbackStack], MavPeer]]:
 
 
 @pytest.fixture
-def sim_peer_for() -> Iterator[Callable[[LoopbackStack], MavPeer]]:
+def sim_peer_for() -> Iterator[Callable[[LoopbackStack | SimStack], MavPeer]]:
     """Factory: a direct peer of a stack's simulator (it replies to whoever said hello)."""
     peers: list[MavPeer] = []
 
-    def _make(stack: LoopbackStack) -> MavPeer:
-        peer = MavPeer(system=255, component=25, remote=stack.sim_address)
+    def _make(stack: LoopbackStack | SimStack) -> MavPeer:
+        peer = _peer(stack, 25, stack.sim_address)
         peers.append(peer)
         peer.send(peer.mav.heartbeat_encode(6, 8, 0, 0, 4))
         return peer

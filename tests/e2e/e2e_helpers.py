@@ -92,15 +92,7 @@ def _text(raw: object) -> str:
 
 def drain(peer: MavPeer) -> int:
     """Discard every datagram already queued (a lockstep stream piles up between flights)."""
-    peer.sock.setblocking(False)
-    dropped = 0
-    try:
-        while dropped < 1_000_000:
-            peer.sock.recvfrom(65535)
-            dropped += 1
-    except (BlockingIOError, InterruptedError):
-        pass
-    return dropped
+    return peer.discard_queued()
 
 
 def fly(gcs: MavPeer, n_thrusters: int, sticks: tuple[int, int, int, int], sim_s: float,
@@ -122,16 +114,16 @@ def fly(gcs: MavPeer, n_thrusters: int, sticks: tuple[int, int, int, int], sim_s
     probe_ts1 = time.monotonic_ns()
     after_us: int | None = None  # the autopilot's time when the sticks had reached it
     first: int | None = None  # index of the flight's first state
-    deadline = time.monotonic() + wall_timeout_s
-    next_send = time.monotonic()
-    while time.monotonic() < deadline:
-        now = time.monotonic()
+    deadline = gcs.now() + wall_timeout_s
+    next_send = gcs.now()
+    while gcs.now() < deadline:
+        now = gcs.now()
         if now >= next_send:
             gcs.send(gcs.mav.manual_control_encode(1, x, y, z, r, 0))
             if after_us is None:
                 gcs.send(gcs.mav.timesync_encode(0, probe_ts1))
             next_send = now + 0.05
-        for msg in gcs._read(max(0.001, next_send - time.monotonic())):
+        for msg in gcs.read_datagram(max(0.001, next_send - gcs.now())):
             if msg.get_type() == "TIMESYNC" and msg.tc1 != 0 and msg.ts1 == probe_ts1:
                 after_us = msg.tc1 // 1000 if after_us is None else after_us
             else:

@@ -207,6 +207,10 @@ class MavPeer:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", 0))
         self.port: int = self.sock.getsockname()[1]
+        self._init_codec(system, component, remote, signing_key, link_id)
+
+    def _init_codec(self, system: int, component: int, remote: tuple[str, int] | None,
+                    signing_key: bytes | None, link_id: int) -> None:
         self.remote = remote
         self.last_sender: tuple[str, int] | None = None
         self.mav = mavlink2.MAVLink(None, srcSystem=system, srcComponent=component)
@@ -233,6 +237,10 @@ class MavPeer:
         """Close the socket."""
         self.sock.close()
 
+    def now(self) -> float:
+        """The clock the peer's timeouts are on (the simulated time of an in-process stack)."""
+        return time.monotonic()
+
     def _target(self) -> tuple[str, int]:
         target = self.remote or self.last_sender
         if target is None:
@@ -257,6 +265,9 @@ class MavPeer:
             data, addr = self.sock.recvfrom(65535)
         except (TimeoutError, BlockingIOError):
             return []
+        return self._parse(data, addr)
+
+    def _parse(self, data: bytes, addr: tuple[str, int]) -> list[Any]:
         self.last_sender = addr
         msgs = self._parser.parse_buffer(data) or []
         return [m for m in msgs if not isinstance(m, mavlink2.MAVLink_bad_data)]
@@ -273,8 +284,8 @@ class MavPeer:
     ) -> Any:
         """The next message of one of `types` satisfying `predicate`, or None on timeout."""
         wanted = {types} if isinstance(types, str) else set(types)
-        deadline = time.monotonic() + timeout_s
-        while (left := deadline - time.monotonic()) > 0:
+        deadline = self.now() + timeout_s
+        while (left := deadline - self.now()) > 0:
             for msg in self._read(left):
                 if msg.get_type() in wanted and (predicate is None or predicate(msg)):
                     return msg
@@ -284,14 +295,26 @@ class MavPeer:
         """Every message (of `types`, if given) received during `duration_s`."""
         wanted = None if types is None else ({types} if isinstance(types, str) else set(types))
         out: list[Any] = []
-        deadline = time.monotonic() + duration_s
-        while (left := deadline - time.monotonic()) > 0:
+        deadline = self.now() + duration_s
+        while (left := deadline - self.now()) > 0:
             out += [m for m in self._read(left) if wanted is None or m.get_type() in wanted]
         return out
 
     def drain(self) -> None:
         """Discard everything already queued on the socket."""
         self.collect(0.02)
+
+    def discard_queued(self) -> int:
+        """Discard every datagram already queued, without waiting; how many."""
+        self.sock.setblocking(False)
+        dropped = 0
+        try:
+            while dropped < 1_000_000:
+                self.sock.recvfrom(65535)
+                dropped += 1
+        except (BlockingIOError, InterruptedError):
+            pass
+        return dropped
 
 
 def expected_allocation(
