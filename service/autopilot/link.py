@@ -18,7 +18,7 @@ from collections.abc import Callable
 from typing import Any
 
 from allocator import Vehicle
-from mavlink_bridge import MavlinkEndpoint, command_long, mavlink2
+from mavlink_bridge import Clock, MavlinkEndpoint, command_long, mavlink2
 from mavlink_bridge.ratelimit import RateLimitedLog
 from service.autopilot.manual import ManualForwarder
 from service.autopilot.preflight import Preflight, PreflightState
@@ -43,7 +43,11 @@ class AutopilotLink:
     """Preflight, arming with the autopilot, and the pilot's buttons for it."""
 
     def __init__(self, config: ServiceConfig, vehicle: Vehicle, control: ThrustControl, *,
-                 say: Say, armed_changed: Callable[[str], None]) -> None:
+                 say: Say, armed_changed: Callable[[str], None],
+                 clock: Clock | None = None) -> None:
+        """``clock`` (s) times the preflight and the buttons; None: ``control``'s clock (one
+        clock for the daemon's decisions)."""
+        self.clock: Clock = control.clock if clock is None else clock
         self.config = config
         self.control = control
         self.mode = config.output.mode
@@ -59,11 +63,13 @@ class AutopilotLink:
         control.arming.armed = False  # nothing is armed before the autopilot is checked
         settings = settings_from_config(config, vehicle, script_version=float(SCRIPT_VERSION))
         self.preflight = Preflight(settings, target_system=self.ids[0],
-                                   target_component=self.ids[1], send=self._send, report=say)
+                                   target_component=self.ids[1], send=self._send, report=say,
+                                   clock=self.clock)
         self.preflight.listeners.append(self._on_preflight)
         self.buttons = PilotButtons(
             config.pilot, control.pilot, arm=self.request_arm, set_mode=control.assists.request,
-            notify=lambda severity, text: control.notices.append((severity, text)))
+            notify=lambda severity, text: control.notices.append((severity, text)),
+            clock=self.clock)
         control.on_buttons = self.buttons.on_frame
         self.manual = ManualForwarder(config.autopilot.fallback, owned_mask(config.pilot.buttons))
         self._forward_manual = True

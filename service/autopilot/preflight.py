@@ -25,7 +25,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from mavlink_bridge import mavlink2
+from mavlink_bridge import Clock, mavlink2
 from service.autopilot.requirements import (
     OLDER_NAMES,
     DaemonSettings,
@@ -67,7 +67,11 @@ class Preflight:
         retry_s: float = 0.3,
         attempts: int = 4,
         burst: int = 8,
+        clock: Clock = time.monotonic,
     ) -> None:
+        """``clock`` (s) times the heartbeat loss and the reads' retries (the daemon's clock;
+        ``completed_unix`` stays a wall-clock label)."""
+        self.clock = clock
         self.settings = settings
         self.target = (target_system, target_component)
         self.names = required_parameters(settings)
@@ -97,7 +101,7 @@ class Preflight:
 
     def on_heartbeat(self, msg: Any) -> None:
         """The autopilot's HEARTBEAT: starts the first check and the one after a loss."""
-        self._last_heartbeat_s = time.monotonic()
+        self._last_heartbeat_s = self.clock()
         self.autopilot_type = int(msg.autopilot)
         if self.state is PreflightState.WAITING and not self._start.is_set():
             self._start.set()
@@ -178,7 +182,7 @@ class Preflight:
             while self.state is not PreflightState.WAITING:
                 await asyncio.sleep(min(0.5, self._lost_s / 3))
                 seen = self._last_heartbeat_s
-                if seen is not None and time.monotonic() - seen > self._lost_s:
+                if seen is not None and self.clock() - seen > self._lost_s:
                     self._restart(f"autopilot heartbeat lost for {self._lost_s:g} s")
 
     async def _read(self) -> None:
@@ -186,7 +190,7 @@ class Preflight:
         self.values = {}
         self._pending = set(self.names)
         self._notify()
-        started = time.monotonic()
+        started = self.clock()
         for _ in range(self._attempts):
             if not self._pending:
                 break
@@ -197,8 +201,8 @@ class Preflight:
                     return
                 self._send(mavlink2.MAVLink_param_request_read_message(
                     self.target[0], self.target[1], name.encode("ascii"), -1))
-            deadline = time.monotonic() + self._retry_s
-            while self._pending and (left := deadline - time.monotonic()) > 0:
+            deadline = self.clock() + self._retry_s
+            while self._pending and (left := deadline - self.clock()) > 0:
                 self._answer.clear()
                 try:
                     await asyncio.wait_for(self._answer.wait(), left)
@@ -209,7 +213,7 @@ class Preflight:
         for name in self.names:
             self.values.setdefault(name, None)
         _log.info("autopilot parameters read in %.2f s (%d of %d answered)",
-                  time.monotonic() - started, sum(v is not None for v in self.values.values()),
+                  self.clock() - started, sum(v is not None for v in self.values.values()),
                   len(self.names))
         self._pending = set()
         self._evaluate()
@@ -235,7 +239,7 @@ class Preflight:
         self._report(f"Preflight: {why}; checking again", mavlink2.MAV_SEVERITY_WARNING)
         self._notify()
         if self._last_heartbeat_s is not None and (
-            time.monotonic() - self._last_heartbeat_s < self._lost_s
+            self.clock() - self._last_heartbeat_s < self._lost_s
         ):
             self._start.set()  # a reboot seen while its heartbeat still comes: start at once
 

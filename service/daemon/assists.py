@@ -29,7 +29,7 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 from allocator import Allocation, Allocator, Vehicle
-from mavlink_bridge import mavlink2
+from mavlink_bridge import Clock, mavlink2
 from mavlink_bridge.ratelimit import RateLimiter
 from service.assist import (
     NO_SATURATION,
@@ -67,7 +67,10 @@ class DaemonAssists:
     """The estimate, the controller and last cycle's saturation feedback."""
 
     def __init__(self, vehicle: Vehicle, values: Mapping[str, float],
-                 notify: Callable[[int, str], None]) -> None:
+                 notify: Callable[[int, str], None], *, clock: Clock = time.monotonic) -> None:
+        """``clock`` (s): the time of the cycles, mode requests and status (the sensors' samples
+        are dated by their reception, on the same clock)."""
+        self.clock = clock
         self.estimate = VehicleEstimate()
         self.owners = subsystem_of_dof(vehicle)
         try:
@@ -163,7 +166,7 @@ class DaemonAssists:
         if mode is None:
             self.notify(_WARNING, f"ASSIST: mode {custom:g} unknown")
             return _DENIED
-        change, _ = self.request(mode, time.monotonic())
+        change, _ = self.request(mode, self.clock())
         return _DENIED if change is ModeChange.REFUSED else _ACCEPTED
 
     def on_param(self, name: str, value: float) -> None:
@@ -171,7 +174,7 @@ class DaemonAssists:
         if name == MODE_PARAM:
             mode = AssistMode.from_custom_mode(int(value))
             if mode is not None and mode is not self.mode:
-                change, _ = self.request(mode, time.monotonic())
+                change, _ = self.request(mode, self.clock())
                 if change is ModeChange.REFUSED:
                     self._sync_param()
             return
@@ -197,7 +200,7 @@ class DaemonAssists:
             self.targets.not_ours += 1
             return False
         request = depth_request(msg)
-        snap = self.estimate.snapshot(time.monotonic())
+        snap = self.estimate.snapshot(self.clock())
         reason, detail = request.refused, request.detail
         key = ""  # of the STATUSTEXT's rate limit: the reason's unless said
         if not reason:
@@ -240,7 +243,7 @@ class DaemonAssists:
     def allocate(self, allocator: Allocator, pilot: list[float], engaged: bool,
                  neutral: Allocation) -> Allocation:
         """One assist cycle and the allocation of its result (neutral when not engaged)."""
-        now_s = time.monotonic()
+        now_s = self.clock()
         if self._wanted is not None and self.estimate.snapshot(now_s).attitude is not None:
             wanted, self._wanted = self._wanted, None  # AS_MODE at start: once sensing runs
             self.request(wanted, now_s)
@@ -269,7 +272,7 @@ class DaemonAssists:
 
     def telemetry(self) -> list[Any]:
         """NAMED_VALUE_FLOAT for the ground station: ``AS_MODE`` and, held, ``AS_DEPTH_T`` (m)."""
-        t_ms = round(time.monotonic() * 1000.0) & 0xFFFFFFFF
+        t_ms = round(self.clock() * 1000.0) & 0xFFFFFFFF
         out = [mavlink2.MAVLink_named_value_float_message(t_ms, b"AS_MODE", float(int(self.mode)))]
         if self.last_depth_target_m is not None:
             out.append(mavlink2.MAVLink_named_value_float_message(
@@ -278,7 +281,7 @@ class DaemonAssists:
 
     def status(self) -> dict[str, Any]:
         """The status file's ``assist`` field."""
-        now_s = time.monotonic()
+        now_s = self.clock()
         snap = self.estimate.snapshot(now_s)
         return {
             "mode": self.mode.label,

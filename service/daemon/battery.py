@@ -37,7 +37,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from mavlink_bridge import mavlink2
+from mavlink_bridge import Clock, mavlink2
 from mavlink_bridge.counters import Counters
 from mavlink_bridge.ratelimit import RateLimitedLog
 
@@ -181,11 +181,14 @@ class BatteryFollower:
 
     ``wake`` is called when the voltage in use should change (the rebuild loop then asks
     `select` and, once the new allocator is in, `commit`); ``notify(severity, text)`` tells the
-    pilot (STATUSTEXT) when following starts and when it falls back.
+    pilot (STATUSTEXT) when following starts and when it falls back; ``clock`` (s) dates the
+    telemetry and the status (samples are dated by their reception, on the same clock).
     """
 
     def __init__(self, settings: FollowSettings, range_v: tuple[float, float], supply_v: float,
-                 wake: Callable[[], None], notify: Callable[[int, str], None]) -> None:
+                 wake: Callable[[], None], notify: Callable[[int, str], None], *,
+                 clock: Clock = time.monotonic) -> None:
+        self.clock = clock
         self.settings = settings
         self.filter = VoltageFilter(range_v, settings)
         self.counters = BatteryCounters()
@@ -292,7 +295,7 @@ class BatteryFollower:
     def telemetry(self) -> list[Any]:
         """NAMED_VALUE_FLOAT ``BATT_V`` (in use, V), ``BATT_SRC`` (`SupplySource.code`) and,
         when fresh, ``BATT_MEAS`` (the filtered measurement, V)."""
-        now_s = time.monotonic()
+        now_s = self.clock()
         t_ms = round(now_s * 1000.0) & 0xFFFFFFFF
         out = [mavlink2.MAVLink_named_value_float_message(t_ms, b"BATT_V", float(self.in_use_v)),
                mavlink2.MAVLink_named_value_float_message(t_ms, b"BATT_SRC",
@@ -304,7 +307,7 @@ class BatteryFollower:
 
     def status(self) -> dict[str, Any]:
         """The status file's (and MQTT telemetry's) ``supply`` field."""
-        now_s = time.monotonic()
+        now_s = self.clock()
         value_v = self.filter.value_v
         return {
             "voltage_v": self.in_use_v,

@@ -25,7 +25,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from mavlink_bridge import mavlink2, named_value_float
+from mavlink_bridge import Clock, mavlink2, named_value_float
 from service.assist import AssistMode
 from service.config.daemon_config import PilotConfig
 from service.pilot.buttons import ButtonEdges, ButtonFunction
@@ -50,9 +50,12 @@ class PilotButtons:
 
     def __init__(self, config: PilotConfig, mapper: PilotMapper, *,
                  arm: Callable[[bool, str], int],
-                 set_mode: Callable[[AssistMode, float], Any], notify: Notify) -> None:
+                 set_mode: Callable[[AssistMode, float], Any], notify: Notify,
+                 clock: Clock = time.monotonic) -> None:
         """`arm(arm, why)` arms or disarms as a command would; `set_mode(mode, now_s)` asks the
-        assists for a mode; `notify(severity, text)` has a text logged and said (STATUSTEXT)."""
+        assists for a mode; `notify(severity, text)` has a text logged and said (STATUSTEXT);
+        `clock` (s) times the presses and the mode requests (the daemon's clock)."""
+        self.clock = clock
         self.edges = ButtonEdges(config.buttons)
         self.mapper = mapper
         self._arm = arm
@@ -65,7 +68,7 @@ class PilotButtons:
         """One accepted MANUAL_CONTROL (`first`: it ends a silence, so nothing held counts)."""
         bits = (msg.buttons | msg.buttons2 << 16) & self.mask
         presses = self.edges.presses((msg.get_srcSystem(), msg.get_srcComponent()),
-                                     msg.get_seq(), bits, time.monotonic(), first)
+                                     msg.get_seq(), bits, self.clock(), first)
         for function in presses:
             self._act(function)
 
@@ -79,14 +82,14 @@ class PilotButtons:
         elif function is ButtonFunction.DISARM:
             self._arm(False, "joystick button")
         elif function in _MODES:
-            self._set_mode(_MODES[function], time.monotonic())
+            self._set_mode(_MODES[function], self.clock())
 
     def _gain_changed(self, gain: float) -> None:
         self._notify(_INFO, gain_text(gain))
 
     def telemetry(self) -> list[Any]:
         """NAMED_VALUE_FLOAT ``PILOT_GAIN``: the gain in force (fraction of full stick)."""
-        t_ms = round(time.monotonic() * 1000.0) & 0xFFFFFFFF
+        t_ms = round(self.clock() * 1000.0) & 0xFFFFFFFF
         return [named_value_float(NAME_GAIN, self.mapper.gain.value, time_boot_ms=t_ms)]
 
     def status(self) -> dict[str, Any]:

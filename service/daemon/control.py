@@ -26,7 +26,7 @@ from collections.abc import Callable
 from typing import Any
 
 from allocator import Allocation, AllocatorError, Vehicle
-from mavlink_bridge import MavlinkEndpoint, mavlink2
+from mavlink_bridge import Clock, MavlinkEndpoint, mavlink2
 from service.assist import PilotSticks
 from service.config.daemon_config import OutputMode, ServiceConfig
 from service.daemon.arming import Arming
@@ -95,9 +95,16 @@ class ThrustControl:
     """The command in force and the rules that change it."""
 
     def __init__(
-        self, config: ServiceConfig, vehicle: Vehicle, registry: ParameterRegistry
+        self, config: ServiceConfig, vehicle: Vehicle, registry: ParameterRegistry, *,
+        clock: Clock = time.monotonic,
     ) -> None:
-        """Build the first Allocator from the parameters in force (raises ConfigError)."""
+        """Build the first Allocator from the parameters in force (raises ConfigError).
+
+        ``clock`` (s) is the time of every decision here and in the parts built here (failsafe,
+        input age, pacing, assists, battery, buttons): the monotonic clock in production, a
+        simulation's in tests. Frames are dated by their endpoint, on the same clock.
+        """
+        self.clock = clock
         self.vehicle = vehicle
         self.registry = registry
         self.counters = DaemonCounters()
@@ -140,7 +147,7 @@ class ThrustControl:
         self.fs = FailsafeHold(FailsafeAction.of_code(values[FS_ACTION]), values["FS_HOLD_S"])
         self.stopped = False  # the daemon is stopping: neutral from now on, whatever comes
         self.restoring = False  # putting parameters back after a refused rebuild
-        self.pacer = OutputPacer(values["OUT_RATE_HZ"], values["OUT_MAX_HZ"], time.monotonic())
+        self.pacer = OutputPacer(values["OUT_RATE_HZ"], values["OUT_MAX_HZ"], clock())
         self.autopilot: MavlinkEndpoint | None = None  # set once the link is open
         self.system_id = config.identity.system_id
         self._gcs_ids = frozenset(config.pilot.gcs_system_ids)
@@ -157,13 +164,14 @@ class ThrustControl:
         # frame ends a silence
         self.on_buttons: Callable[[Any, bool], None] | None = None
         self.assists = DaemonAssists(vehicle, values,
-                                     lambda sev, text: self.notices.append((sev, text)))
+                                     lambda sev, text: self.notices.append((sev, text)),
+                                     clock=clock)
         self.assists.set_param = lambda name, value: _set_quietly(registry, name, value)
         self._battery_config = config.battery
         self.battery = BatteryFollower(
             self._follow_settings(values), vehicle.curve_table.voltage_range_v,
             self.spec.supply_voltage_v, self.rebuild_event.set,
-            lambda sev, text: self.notices.append((sev, text)))
+            lambda sev, text: self.notices.append((sev, text)), clock=clock)
         registry.subscribe(self._on_param_change)
 
     @property
@@ -191,7 +199,7 @@ class ThrustControl:
         # age from when the frame reached the host: a frame that waited out a stall (SIGSTOP,
         # a blocked loop) in the socket is as old as it is, and older than the timeout moves
         # no thruster
-        now_s = time.monotonic()
+        now_s = self.clock()
         rx_s = now_s if endpoint is None else endpoint.rx_time_s
         if now_s - rx_s > self.timeout_s:
             self.counters.stale_input += 1
@@ -239,17 +247,18 @@ class ThrustControl:
     def drive(self) -> None:
         """Allocate the current demand (neutral when disarmed or in failsafe) and send it."""
         self.command = self._allocate()
-        now_s = time.monotonic()
+        now_s = self.clock()
         send_at_s = self.pacer.input_send_at(now_s, self.command.pwm_list())
         if send_at_s is None:
             return  # not news, no token spare: the refresh (or a deferred frame) carries it
         if send_at_s <= now_s or self._loop is None:
             self._send_now(now_s)
         elif self._deferred is None:
-            self._deferred = self._loop.call_at(send_at_s, self._send_deferred)
+            # relative to now: the loop's own clock need not be ours
+            self._deferred = self._loop.call_later(send_at_s - now_s, self._send_deferred)
 
     def _allocate(self) -> Allocation:
-        now_s = time.monotonic()
+        now_s = self.clock()
         armed = self.arming.armed and not self.stopped
         if (test := self.motor_test.current(now_s, self.arming.armed or self.stopped)) is not None:
             return test
@@ -276,7 +285,7 @@ class ThrustControl:
         self.fs.cancel()
         self.shaper.reset()
         self.command = self.neutral
-        self._send_now(time.monotonic())
+        self._send_now(self.clock())
 
     def _send_now(self, now_s: float) -> None:
         if self._deferred is not None:
@@ -292,7 +301,7 @@ class ThrustControl:
 
     def _send_deferred(self) -> None:
         self._deferred = None
-        self._send_now(time.monotonic())
+        self._send_now(self.clock())
 
     def _input_stale(self, now_s: float) -> bool:
         """The input in force is older than the timeout: it must move no thruster."""
@@ -304,7 +313,7 @@ class ThrustControl:
         """Start the failsafe clock and the output deadlines (call on the running loop, when
         input starts being accepted)."""
         self._loop = asyncio.get_running_loop()
-        self._last_input_s = time.monotonic()
+        self._last_input_s = self.clock()
 
     def tick(self, now_s: float) -> int:
         """Enforce the failsafe, refresh the command if due; returns a FailsafeEvent.

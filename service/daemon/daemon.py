@@ -33,7 +33,16 @@ from collections.abc import Awaitable, Callable
 from typing import Any
 
 from allocator import Vehicle
-from mavlink_bridge import MavlinkEndpoint, Router, SigningConfig, command_ack, mavlink2, statustext
+from mavlink_bridge import (
+    Clock,
+    MavlinkEndpoint,
+    Router,
+    SigningConfig,
+    command_ack,
+    mavlink2,
+    statustext,
+)
+from mavlink_bridge.memory import MemoryNetwork
 from mavlink_bridge.ratelimit import RateLimitedLog
 from service import version
 from service.autopilot.link import AutopilotLink
@@ -79,8 +88,15 @@ class Daemon:
         *,
         signing: SigningConfig | None = None,
         notifier: SdNotifier | None = None,
+        clock: Clock = time.monotonic,
+        network: MemoryNetwork | None = None,
     ) -> None:
         """Build everything that needs no I/O (the first Allocator included).
+
+        ``clock`` (s) is the time of every decision of the daemon (failsafe, pacing, preflight,
+        assists, battery, the side loops) and of its links; on an event loop that keeps
+        simulated time (`simulator.virtual_time`) pass ``loop.time``, and ``network`` (an
+        in-memory transport) instead of UDP. Wall-clock labels (``time_unix``) stay wall clock.
 
         Raises:
             ConfigError: the config and vehicle do not fit (channels, MQTT credentials).
@@ -90,23 +106,25 @@ class Daemon:
         self.registry = registry
         self.signing = signing
         self.notifier = notifier or SdNotifier()
-        self.control = ThrustControl(config, vehicle, registry)
+        self.clock = clock
+        self.network = network
+        self.started_s = clock()  # the daemon's boot, on its clock (uptime, time_boot_ms)
+        self.control = ThrustControl(config, vehicle, registry, clock=clock)
         self.link = AutopilotLink(config, vehicle, self.control, say=self._say,
-                                  armed_changed=self._armed_changed)
+                                  armed_changed=self._armed_changed, clock=clock)
         self.link.preflight.listeners.append(self._on_preflight)
         self.system_id = config.identity.system_id
         self.component_id = config.identity.component_id
         self._router = Router(system_id=self.system_id, component_id=self.component_id)
         self._gcs_ids = frozenset(config.pilot.gcs_system_ids)
         self.params = ParamProtocol(
-            registry, system_id=self.system_id, component_id=self.component_id
+            registry, system_id=self.system_id, component_id=self.component_id, clock=clock
         )
         self.gcs: MavlinkEndpoint | None = None
         self.autopilot: MavlinkEndpoint | None = None
         self._accepting = False
         self._stopping = False
         self._stop = asyncio.Event()
-        self._started_s = time.monotonic()
         self._rl = RateLimitedLog(_log, 10.0)
         self._announce = Announcer(self._say)
         self._mqtt_stop = asyncio.Event()
@@ -155,7 +173,7 @@ class Daemon:
         if (msg.get_srcSystem(), msg.get_srcComponent()) == self.link.ids:
             mtype = msg.get_type()
             if mtype == "HEARTBEAT":
-                self._announce.heartbeat(time.monotonic())
+                self._announce.heartbeat(self.clock())
             elif self.control.on_autopilot(msg, endpoint.rx_time_s):
                 return
             if self.link.on_message(msg, for_us):
@@ -167,7 +185,7 @@ class Daemon:
         result = self.control.assists.on_command(msg)  # DO_SET_MODE, or None
         if result is None and msg.command == mavlink2.MAV_CMD_DO_MOTOR_TEST:
             result, text = answer_motor_test(
-                self.control, msg, now_s=time.monotonic(),
+                self.control, msg, now_s=self.clock(),
                 preflight_passed=self.link.preflight.state is PreflightState.PASSED)
             self._say(text, mavlink2.MAV_SEVERITY_INFO if result == 0
                       else mavlink2.MAV_SEVERITY_WARNING)
@@ -200,7 +218,7 @@ class Daemon:
     async def _output_loop(self) -> None:
         control = self.control
         while True:
-            now = time.monotonic()
+            now = self.clock()
             event = control.tick(now)
             if event == FailsafeEvent.LOST:
                 _log.warning("pilot input lost for %.2f s: %s", control.timeout_s, control.fs.doing)
@@ -212,7 +230,7 @@ class Daemon:
                 self._announce.notices(notices)
             self.notifier.watchdog_due(now)
             # deadlines, not a fixed sleep: no drift (see service.daemon.pacing)
-            await asyncio.sleep(max(0.0, control.next_tick_s() - time.monotonic()))
+            await asyncio.sleep(max(0.0, control.next_tick_s() - self.clock()))
 
     async def _heartbeat_loop(self) -> None:
         while True:
@@ -232,20 +250,21 @@ class Daemon:
             await asyncio.sleep(period_s)
             if self.gcs is not None and self.gcs.peers:
                 names = subsystem_scale_names(self.vehicle)
-                for msg in [*telemetry_messages(self.control.command, names),
+                uptime_s = self.clock() - self.started_s
+                for msg in [*telemetry_messages(self.control.command, names, uptime_s=uptime_s),
                             *self.control.telemetry(), *self.link.buttons.telemetry()]:
                     self.gcs.send(msg)
 
     async def _status_loop(self) -> None:
         log_every_s = self.config.telemetry.counters_log_s
-        next_log_s = time.monotonic() + log_every_s
+        next_log_s = self.clock() + log_every_s
         while True:
             await asyncio.sleep(1.0)
-            self._announce.check(time.monotonic())
+            self._announce.check(self.clock())
             write_daemon_status(self)
-            if (dropped := self.control.order.report(time.monotonic())) is not None:
+            if (dropped := self.control.order.report(self.clock())) is not None:
                 _log.warning("%s", dropped)
-            if time.monotonic() >= next_log_s:
+            if self.clock() >= next_log_s:
                 next_log_s += log_every_s
                 log_counters(self.status())
 
@@ -335,6 +354,8 @@ class Daemon:
             "source_system": self.system_id,
             "source_component": self.component_id,
             "signing": self.signing,
+            "clock": self.clock,
+            "network": self.network,
         }
         if links.gcs == links.autopilot:
             # one socket serves both (e.g. behind mavlink-router): a second bind would fail;

@@ -180,10 +180,11 @@ async def dive_loop(daemon: Any) -> None:
 async def _record(daemon: Any, recorder: DiveRecorder, tlog: TlogEncoder,
                   period_s: float) -> None:
     control = daemon.control
-    next_flush_s = time.monotonic() + _FLUSH_S
+    clock = daemon.clock
+    next_flush_s = clock() + _FLUSH_S
     while True:
         await asyncio.sleep(period_s)
-        now_s = time.monotonic()
+        now_s = clock()
         armed = control.arming.armed and not control.stopped
         if armed and recorder.path is None:
             recorder.begin(now_s)

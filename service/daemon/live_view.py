@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import asyncio
 import math
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -49,7 +48,6 @@ _HEAD = 41
 _DATA_LEN = 58
 MAX_THRUSTERS = (_DATA_LEN - _HEAD) // 2
 _PREFLIGHT = ("waiting", "reading", "passed", "refused")
-_BOOT_S = time.monotonic()
 
 
 def _opt(value: float | None) -> float:
@@ -120,9 +118,11 @@ class LiveSample:
 def live_message(command: Allocation, sticks: Sequence[float], *, flags: int, custom_mode: int,
                  depth: tuple[float | None, float | None],
                  heading: tuple[float | None, float | None],
-                 supply: tuple[float, float | None], preflight: str) -> Any:
+                 supply: tuple[float, float | None], preflight: str,
+                 uptime_s: float = 0.0) -> Any:
     """The DEBUG_FLOAT_ARRAY of one sample (``depth``, ``heading``: value and target;
-    ``supply``: in use and measured)."""
+    ``supply``: in use and measured; ``uptime_s``: the sender's time since it started, its
+    ``time_usec``)."""
     n = min(len(command.thrust_n), MAX_THRUSTERS)
     scales = [float(s) for s in command.subsystem_scales[:4]]
     data = [*(float(v) for v in sticks[:6]), *command.tau_demanded.tolist(),
@@ -135,13 +135,13 @@ def live_message(command: Allocation, sticks: Sequence[float], *, flags: int, cu
             _mask(command.saturated_lower.tolist()[:n]),
             *command.thrust_n.tolist()[:n], *(float(p) for p in command.pwm_list()[:n])]
     data += [0.0] * (_DATA_LEN - len(data))
-    time_usec = int((time.monotonic() - _BOOT_S) * 1e6)
+    time_usec = int(max(uptime_s, 0.0) * 1e6)
     return mavlink2.MAVLink_debug_float_array_message(
         time_usec, LIVE_NAME.encode(), LAYOUT, data)
 
 
 def daemon_live_message(daemon: Any, now_s: float) -> Any:
-    """The live frame of a running `service.daemon.Daemon` at ``now_s`` (monotonic)."""
+    """The live frame of a running `service.daemon.Daemon` at ``now_s`` (its clock)."""
     control = daemon.control
     assists = control.assists
     sticks = assists.sticks
@@ -157,20 +157,21 @@ def daemon_live_message(daemon: Any, now_s: float) -> Any:
         heading=(None if snap.attitude is None else snap.attitude.yaw_rad,
                  assists.last_heading_target_rad),
         supply=(control.battery.in_use_v, control.battery.filter.current(now_s)),
-        preflight=daemon.link.preflight.state.value)
+        preflight=daemon.link.preflight.state.value, uptime_s=now_s - daemon.started_s)
 
 
 async def live_loop(daemon: Any) -> None:
     """Send the live frame to the ground-station peers at `LIVE_RATE_HZ` (deadlines, no drift);
     nothing while no ground station is there."""
     period_s = 1.0 / LIVE_RATE_HZ
-    due_s = time.monotonic()
+    clock = daemon.clock
+    due_s = clock()
     while True:
         due_s += period_s
-        now_s = time.monotonic()
+        now_s = clock()
         if due_s < now_s:  # a stall: start again from now rather than send a burst
             due_s = now_s + period_s
         await asyncio.sleep(due_s - now_s)
         gcs = daemon.gcs
         if gcs is not None and gcs.peers:
-            gcs.send(daemon_live_message(daemon, time.monotonic()))
+            gcs.send(daemon_live_message(daemon, clock()))

@@ -15,7 +15,6 @@ import asyncio
 import contextlib
 import dataclasses
 import logging
-import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
@@ -41,7 +40,7 @@ async def rebuild_loop(control: ThrustControl, say_error: Callable[[str], None])
                 await control.rebuild_event.wait()
         control.rebuild_event.clear()
         params = allocator_spec(control.registry.snapshot(), control.vehicle.n_thrusters)
-        voltage_v, source = battery.select(params.supply_voltage_v, time.monotonic())
+        voltage_v, source = battery.select(params.supply_voltage_v, control.clock())
         spec = dataclasses.replace(params, supply_voltage_v=voltage_v)
         if spec == control.spec:
             control.param_spec = params

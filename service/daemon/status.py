@@ -107,7 +107,7 @@ def daemon_status(daemon: Daemon) -> dict[str, Any]:
         "version": version(),
         "pid": os.getpid(),
         "time_unix": time.time(),
-        "uptime_s": time.monotonic() - daemon._started_s,
+        "uptime_s": daemon.clock() - daemon.started_s,
         "armed": control.arming.armed,
         "failsafe": control.failsafe,
         "stopping": daemon._stopping,
@@ -116,7 +116,7 @@ def daemon_status(daemon: Daemon) -> dict[str, Any]:
         "preflight": link["preflight"],
         # what the link knows (armed, ids) and whether its heartbeat still comes
         "autopilot": {**link["autopilot"],
-                      **daemon._announce.autopilot.as_dict(time.monotonic())},
+                      **daemon._announce.autopilot.as_dict(daemon.clock())},
         "links": links_status(daemon._endpoints()),
         "daemon": control.counters.as_dict(),
         "pilot": {**control.pilot.counters.as_dict(), **daemon.link.buttons.status()},

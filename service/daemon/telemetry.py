@@ -12,7 +12,6 @@
 
 from __future__ import annotations
 
-import time
 from collections.abc import Sequence
 from typing import Any
 
@@ -30,7 +29,6 @@ __all__ = [
 NAME_SCALE = "ALLOC_SCL"
 _SUBSYSTEM_SCALE_PREFIX = "ALLOC_SC_"
 NAME_SATURATION = "SAT_CNT"
-_BOOT_S = time.monotonic()
 
 
 def heartbeat_message(*, armed: bool, failsafe: bool, custom_mode: int = 19) -> Any:
@@ -50,17 +48,18 @@ def subsystem_scale_names(vehicle: Vehicle) -> tuple[str, ...]:
     return tuple(_SUBSYSTEM_SCALE_PREFIX + tag for tag in tags)
 
 
-def telemetry_messages(allocation: Allocation, scale_names: Sequence[str] = ()) -> list[Any]:
+def telemetry_messages(allocation: Allocation, scale_names: Sequence[str] = (), *,
+                       uptime_s: float) -> list[Any]:
     """ACTUATOR_OUTPUT_STATUS and the NAMED_VALUE_FLOATs for the command now in force: the
     scale, each subsystem's scale under ``scale_names`` (:func:`subsystem_scale_names`), the
-    saturation count."""
-    now = time.monotonic() - _BOOT_S
+    saturation count; stamped ``uptime_s`` (s since the daemon started, on its clock)."""
     saturated = int(allocation.saturated_upper.sum() + allocation.saturated_lower.sum())
-    time_boot_ms = int(now * 1000)
+    time_boot_ms = int(uptime_s * 1000)
     per_subsystem = zip(scale_names, allocation.subsystem_scales, strict=True) \
         if scale_names else ()
+    thrust_n = [float(f) for f in allocation.thrust_n]
     return [
-        actuator_output_status([float(f) for f in allocation.thrust_n], time_usec=int(now * 1e6)),
+        actuator_output_status(thrust_n, time_usec=int(uptime_s * 1e6)),
         named_value_float(NAME_SCALE, float(allocation.scale), time_boot_ms=time_boot_ms),
         *(named_value_float(name, float(value), time_boot_ms=time_boot_ms)
           for name, value in per_subsystem),

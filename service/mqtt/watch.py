@@ -19,6 +19,7 @@ from typing import Any
 
 import aiomqtt
 
+from mavlink_bridge import Clock
 from service.mqtt.config import MqttConfig, read_password_file
 from service.mqtt.messages import MqttTopics
 
@@ -30,21 +31,24 @@ _log = logging.getLogger(__name__)
 class TelemetryWatch:
     """The latest ``telemetry/allocation`` snapshot and ``state`` of one vehicle."""
 
-    def __init__(self, config: MqttConfig, vehicle_name: str, *, client_id: str) -> None:
-        """Raises ConfigError for an unreadable password file (as the daemon's link does)."""
+    def __init__(self, config: MqttConfig, vehicle_name: str, *, client_id: str,
+                 clock: Clock = time.monotonic) -> None:
+        """Raises ConfigError for an unreadable password file (as the daemon's link does);
+        ``clock`` (s) is the time of the snapshots' freshness."""
+        self.clock = clock
         self.config = config
         self.topics = MqttTopics.for_vehicle(config.topic_prefix, vehicle_name)
         self.client_id = client_id
         self.password = read_password_file(config)
         self.telemetry: dict[str, Any] | None = None
-        self.telemetry_time_s = 0.0  # monotonic, of the last snapshot
+        self.telemetry_time_s = 0.0  # on `clock`, of the last snapshot
         self.state: str | None = None  # "online" / "offline", retained by the daemon
         self.connected = False
         self.counters = {"messages": 0, "dropped": 0, "connects": 0, "failures": 0}
 
     def fresh(self, max_age_s: float = 3.0) -> dict[str, Any] | None:
         """The latest snapshot when it is younger than ``max_age_s``."""
-        if self.telemetry is None or time.monotonic() - self.telemetry_time_s > max_age_s:
+        if self.telemetry is None or self.clock() - self.telemetry_time_s > max_age_s:
             return None
         return self.telemetry
 
@@ -103,4 +107,4 @@ class TelemetryWatch:
         if not isinstance(data, dict):
             self.counters["dropped"] += 1
             return
-        self.telemetry, self.telemetry_time_s = data, time.monotonic()
+        self.telemetry, self.telemetry_time_s = data, self.clock()

@@ -35,7 +35,7 @@ from collections import OrderedDict, deque
 from dataclasses import dataclass
 from typing import Any
 
-from mavlink_bridge import MavlinkEndpoint, Peer, mavlink2, param_value, statustext
+from mavlink_bridge import Clock, MavlinkEndpoint, Peer, mavlink2, param_value, statustext
 from mavlink_bridge.counters import Counters
 from mavlink_bridge.ratelimit import RateLimitedLog, RateLimiter
 from service.params.registry import ParameterRegistry
@@ -76,7 +76,11 @@ class ParamCounters(Counters):
 class ParamProtocol:
     """Answers PARAM_* messages from the GCS link using `registry`."""
 
-    def __init__(self, registry: ParameterRegistry, *, system_id: int, component_id: int) -> None:
+    def __init__(self, registry: ParameterRegistry, *, system_id: int, component_id: int,
+                 clock: Clock = time.monotonic) -> None:
+        """``clock`` (s): the time of the list limits (the token bucket, the per-requester
+        interval); the daemon's clock."""
+        self.clock = clock
         self.registry = registry
         self.system_id = system_id
         self.component_id = component_id
@@ -88,7 +92,7 @@ class ParamProtocol:
         self._lists: dict[Requester, asyncio.Task[None]] = {}
         self._last_list_s: OrderedDict[Requester, float] = OrderedDict()
         self._list_tokens = float(LISTS_IN_FLIGHT)
-        self._tokens_at_s = time.monotonic()
+        self._tokens_at_s = self.clock()
         self._unsaved: deque[tuple[int, Any]] = deque()  # (generation, PARAM_VALUE) to answer
         self._rl = RateLimitedLog(_log, 10.0)
         self._said = RateLimiter(10.0)
@@ -123,7 +127,7 @@ class ParamProtocol:
 
     def _on_list(self, requester: Requester) -> None:
         self.counters.list_requests += 1
-        now_s = time.monotonic()
+        now_s = self.clock()
         self._list_tokens = min(
             float(LISTS_IN_FLIGHT),
             self._list_tokens + (now_s - self._tokens_at_s) * LIST_RATE_HZ,

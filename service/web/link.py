@@ -22,7 +22,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from mavlink_bridge import MavlinkEndpoint, command_long, mavlink2
+from mavlink_bridge import Clock, MavlinkEndpoint, command_long, mavlink2
 from service.daemon.live_view import LIVE_NAME, LiveSample
 
 __all__ = ["WEB_COMPONENT_ID", "WEB_SYSTEM_ID", "DaemonLink", "ParamOutcome", "StatusLine"]
@@ -53,12 +53,15 @@ class ParamOutcome:
 class DaemonLink:
     """Our view of one daemon: the latest live sample, its parameters, its words."""
 
-    def __init__(self, url: str, *, system_id: int, component_id: int = 191) -> None:
+    def __init__(self, url: str, *, system_id: int, component_id: int = 191,
+                 clock: Clock = time.monotonic) -> None:
+        """``clock`` (s): the time of the live frames' freshness, and of the link's datagrams."""
+        self.clock = clock
         self.url = url
         self.target = (system_id, component_id)
         self.endpoint: MavlinkEndpoint | None = None
         self.sample: LiveSample | None = None
-        self.sample_time_s = 0.0  # monotonic, of the last live frame
+        self.sample_time_s = 0.0  # on `clock`, of the last live frame
         self.samples = 0
         self.heartbeat: Any = None
         self.params: dict[str, float] = {}
@@ -74,7 +77,7 @@ class DaemonLink:
         """Open the socket and start the keepalive (raises BridgeError)."""
         self.endpoint = await MavlinkEndpoint.open(
             self.url, name="daemon", source_system=WEB_SYSTEM_ID,
-            source_component=WEB_COMPONENT_ID, on_message=self._on_message)
+            source_component=WEB_COMPONENT_ID, on_message=self._on_message, clock=self.clock)
         self._task = asyncio.get_running_loop().create_task(self._keepalive(), name="keepalive")
 
     def close(self) -> None:
@@ -87,7 +90,7 @@ class DaemonLink:
     @property
     def connected(self) -> bool:
         """A live frame came in the last second."""
-        return self.samples > 0 and time.monotonic() - self.sample_time_s < 1.0
+        return self.samples > 0 and self.clock() - self.sample_time_s < 1.0
 
     async def _keepalive(self) -> None:
         # addressed to the daemon, so its router keeps it (a HEARTBEAT would reach the autopilot)
@@ -112,7 +115,7 @@ class DaemonLink:
                 return
             sample = LiveSample.decode(msg.data)
             if sample is not None:
-                self.sample, self.sample_time_s = sample, time.monotonic()
+                self.sample, self.sample_time_s = sample, self.clock()
                 self.samples += 1
                 for listener in list(self.listeners):
                     listener(sample)

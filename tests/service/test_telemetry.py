@@ -40,11 +40,12 @@ def test_names_fit_the_field_and_follow_the_subsystems() -> None:
 def test_each_subsystem_scale_is_sent_not_only_the_smallest(policy: DirectionPolicy) -> None:
     alloc = Allocator(STANDARD, compensate_coupling=True, direction_policy=policy)
     result = alloc.allocate([100.0, 100.0, 0.0, 0.0, 0.0, 0.0])
-    values = _decoded(telemetry_messages(result, subsystem_scale_names(STANDARD)))
+    values = _decoded(telemetry_messages(result, subsystem_scale_names(STANDARD), uptime_s=1.0))
     h, v = result.subsystem_scales
     assert values["ALLOC_SCL"] == pytest.approx(min(h, v), abs=1e-6)
     assert values["ALLOC_SC_H"] == pytest.approx(h, abs=1e-6) and h < 0.7
     assert values["ALLOC_SC_V"] == pytest.approx(v, abs=1e-6)
     assert v == (1.0 if policy is DirectionPolicy.PER_SUBSYSTEM else h)
     assert "SAT_CNT" in values
-    assert "ALLOC_SC_H" not in _decoded(telemetry_messages(result))  # names are opt-in
+    # names are opt-in
+    assert "ALLOC_SC_H" not in _decoded(telemetry_messages(result, uptime_s=1.0))
