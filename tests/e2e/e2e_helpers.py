@@ -96,8 +96,9 @@ def drain(peer: MavPeer) -> int:
 
 
 def fly(gcs: MavPeer, n_thrusters: int, sticks: tuple[int, int, int, int], sim_s: float,
-        wall_timeout_s: float = 30.0) -> Flight:
-    """Hold the sticks (x, y, z, r) at 20 Hz until `sim_s` of simulation time flew under them.
+        timeout_s: float = 30.0) -> Flight:
+    """Hold the sticks (x, y, z, r) at 20 Hz until `sim_s` of simulation time flew under them
+    (within `timeout_s` on the peer's clock: wall clock, or a `SimStack`'s simulated time).
 
     Each stick message is followed by a TIMESYNC request (until one is answered). It takes the
     sticks' way: the daemon handles the sticks, then passes the request on to the autopilot,
@@ -114,7 +115,7 @@ def fly(gcs: MavPeer, n_thrusters: int, sticks: tuple[int, int, int, int], sim_s
     probe_ts1 = time.monotonic_ns()
     after_us: int | None = None  # the autopilot's time when the sticks had reached it
     first: int | None = None  # index of the flight's first state
-    deadline = gcs.now() + wall_timeout_s
+    deadline = gcs.now() + timeout_s
     next_send = gcs.now()
     while gcs.now() < deadline:
         now = gcs.now()
@@ -134,7 +135,7 @@ def fly(gcs: MavPeer, n_thrusters: int, sticks: tuple[int, int, int, int], sim_s
         if first is not None and flight.states[-1].t_s - flight.states[first].t_s >= sim_s:
             flight.states = flight.states[first:]
             return flight
-    raise AssertionError(f"flew {len(flight.states)} periods only in {wall_timeout_s} s "
+    raise AssertionError(f"flew {len(flight.states)} periods only in {timeout_s} s "
                          f"(TIMESYNC {'answered' if after_us is not None else 'unanswered'})")
 
 

@@ -1,27 +1,28 @@
-"""Pilot assists end to end over UDP: the daemon holds depth on the simulator's ArduSub telemetry.
+"""Pilot assists end to end: the daemon holds depth on the simulator's ArduSub telemetry.
 
-Real time, not lockstep or a faster simulation: the assists date their samples by reception and
-step their loops on the daemon's clock, as on the vehicle, so a simulation running N times
-faster would hand them a plant N times faster than the one they were tuned for. ATTITUDE at 50 Hz;
-the daemon asks for SCALED_PRESSURE2 itself after its preflight (MAV_CMD_SET_MESSAGE_INTERVAL);
-DEPTH HOLD is selected with MAV_CMD_DO_SET_MODE to component 191, as a ground station does; the
+On simulated time (`start_sim_stack`): the daemon, the simulated ArduSub and the ground station
+run in one event loop whose clock is the simulation's, and the daemon is given that clock. The
+assists date their samples by reception and step their loops on the daemon's clock, as on the
+vehicle, so they meet the plant at its own pace however fast the machine computes it (a
+simulation merely sped up against a wall-clock daemon would hand them a faster plant).
+ATTITUDE at 50 Hz; the daemon asks for SCALED_PRESSURE2 itself after its preflight
+(MAV_CMD_SET_MESSAGE_INTERVAL); DEPTH HOLD is selected with MAV_CMD_DO_SET_MODE to component 191, as a ground station does; the
 tether tug is a simulator-only DEBUG_VECT "EXT_F" (N, NED); a commanded depth is
 SET_POSITION_TARGET_GLOBAL_INT to component 191. Depths and headings are the simulator's true
 state (LOCAL_POSITION_NED, ATTITUDE as forwarded to the ground station). The scenarios share
-one stack per mode family to keep the real-time suite short.
+one stack per mode family.
 """
 
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 
 from allocator import Vehicle
-from demo.stack import LoopbackStack
 from tests.e2e.e2e_helpers import DAEMON_COMPONENT, Flight, Tracker, arm, fly
 from tests.support.procs import MavPeer
+from tests.support.simstack import SimStack
 
 SET_MODE = 176  # MAV_CMD_DO_SET_MODE
 DEPTH_HOLD, MANUAL = 2, 19
@@ -36,8 +37,8 @@ def _set_mode(gcs: MavPeer, mode: int) -> tuple[int, list[str]]:
     ack = gcs.recv("COMMAND_ACK", 1.0, lambda m: m.command == SET_MODE)
     assert ack is not None, "no COMMAND_ACK for DO_SET_MODE"
     texts = []
-    deadline = time.monotonic() + 0.6
-    while time.monotonic() < deadline:
+    deadline = gcs.now() + 0.6
+    while gcs.now() < deadline:
         msg = gcs.recv("STATUSTEXT", 0.1)
         if msg is not None:
             texts.append(msg.text if isinstance(msg.text, str) else msg.text.decode())
@@ -60,8 +61,8 @@ def _step_response(flight: object, target_m: float) -> tuple[float, float, float
     return over, float(outside.max()) if outside.size else 0.0, steady
 
 
-def test_depth_hold_end_to_end(start_stack, gcs_for, sim_peer_for, vehicle: Vehicle) -> None:
-    stack: LoopbackStack = start_stack(sim_telemetry_rate_hz=50.0)
+def test_depth_hold_end_to_end(start_sim_stack, gcs_for, sim_peer_for, vehicle: Vehicle) -> None:
+    stack: SimStack = start_sim_stack(sim_telemetry_rate_hz=50.0)
     gcs = gcs_for(stack)
     sim = sim_peer_for(stack)
     stack.wait_preflight()
@@ -162,15 +163,15 @@ def _yaw_and_release(gcs: MavPeer, n: int, turn_rad: float, after_s: float,
     flight, tracker = Flight(), Tracker(n)
     release: int | None = None  # index of the last state before the stick was centred
     rate = 0.0
-    deadline = time.monotonic() + 30.0
+    deadline = gcs.now() + 30.0
     next_send = 0.0
-    while time.monotonic() < deadline:
-        now = time.monotonic()
+    while gcs.now() < deadline:
+        now = gcs.now()
         if now >= next_send:
             yaw = 0 if release is not None else stick
             gcs.send(gcs.mav.manual_control_encode(1, 0, 0, 500, yaw, 0))
             next_send = now + 0.05
-        for msg in gcs._read(max(0.001, next_send - time.monotonic())):
+        for msg in gcs.read_datagram(max(0.001, next_send - gcs.now())):
             tracker.feed(msg, flight)
         if not flight.states:
             continue
@@ -181,11 +182,11 @@ def _yaw_and_release(gcs: MavPeer, n: int, turn_rad: float, after_s: float,
         elif (release is not None
               and flight.states[-1].t_s - flight.states[release].t_s >= after_s):
             return rate, float(np.abs(psi[release:] - psi[release]).max())
-    raise AssertionError("the yaw manoeuvre did not complete in 30 s")
+    raise AssertionError("the yaw manoeuvre did not complete in 30 s of simulated time")
 
 
-def test_stabilize_keeps_level_and_heading(start_stack, gcs_for, vehicle: Vehicle) -> None:
-    stack: LoopbackStack = start_stack(sim_telemetry_rate_hz=50.0)
+def test_stabilize_keeps_level_and_heading(start_sim_stack, gcs_for, vehicle: Vehicle) -> None:
+    stack: SimStack = start_sim_stack(sim_telemetry_rate_hz=50.0)
     gcs = gcs_for(stack)
     stack.wait_preflight()
     arm(gcs)
@@ -209,7 +210,7 @@ def test_stabilize_keeps_level_and_heading(start_stack, gcs_for, vehicle: Vehicl
     # Heading held with the yaw stick centred: 60 s of full surge and sway.
     psi0 = _headings(fly(gcs, n, NEUTRAL, 3.0))[-1]
     drift = np.degrees(np.abs(_headings(fly(gcs, n, (1000, 1000, 500, 0), 60.0,
-                                            wall_timeout_s=90.0)) - psi0).max())
+                                            timeout_s=90.0)) - psi0).max())
     # Full yaw stick to 90 degrees (45 deg/s), released: it stops where it was let go.
     fly(gcs, n, NEUTRAL, 3.0)
     rate, past = _yaw_and_release(gcs, n, math.radians(90.0), 5.0)

@@ -1,4 +1,8 @@
-"""Thrust that follows the battery, end to end over UDP: simulator at 13 V and 16.5 V, and draining.
+"""Thrust that follows the battery, end to end: simulator at 13 V and 16.5 V, and draining.
+
+On simulated time (`start_sim_stack`: daemon, simulated ArduSub and ground station in one event
+loop on the simulation's clock), so the battery drains, the daemon's filter settles and its
+rebuilds happen on one clock, the simulation's.
 
 What the vehicle achieves is judged from what the autopilot outputs: each thruster output of
 SERVO_OUTPUT_RAW decoded to thrust with the T200 table at the simulator's TRUE voltage, then to a
@@ -11,7 +15,6 @@ down, the attainable set shrinks: ``ALLOC_SCL`` falls) and the thrust never leav
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 from typing import Any
 
@@ -20,21 +23,19 @@ import pytest
 import yaml
 
 from allocator import Vehicle
-from demo.stack import DEFAULT_SIM_CONFIG, LoopbackStack
+from demo.stack import DEFAULT_SIM_CONFIG
 from tests.e2e.e2e_helpers import Flight, arm, demanded, fly
 from tests.support.procs import MavPeer, expected_allocation
+from tests.support.simstack import SimStack
 
 FEASIBLE = (600, 0, 800, 300)  # forward, up, yaw right: feasible at 13 V and at 16.5 V
 BEYOND_13V = (900, 0, 500, 400)  # feasible at 16.8 V, not at 13 V (the attainable set shrinks)
 MAV_PARAM_TYPE_REAL32 = 9
 SUPPLY_V = 16.0  # the vehicle file's, the fixed daemon's curve
-# A lockstep simulation at 5 times real time: 50 commands/s, one 100 ms period each (fast, and
-# light enough for a busy host: at 200 commands/s the daemon can fall behind the simulator's
-# telemetry and lose its HEARTBEATs). ArduSub's pilot-input failsafe (FS_PILOT_TIMEOUT 3 s of
-# simulation time, then a disarm with FS_PILOT_INPUT 2) would disarm while the test waits for the
-# daemon between two flights: warn only, as an ArduSub can be set up.
-SPEEDUP = 5.0
-STACK: dict[str, Any] = {"lockstep": True, "output_rate_hz": 50.0, "sim_telemetry_rate_hz": 10.0,
+# ArduSub's pilot-input failsafe (FS_PILOT_TIMEOUT 3 s, then a disarm with FS_PILOT_INPUT 2)
+# would disarm while a test looks at the status between two flights: warn only, as an ArduSub
+# can be set up. Telemetry at 10 Hz: one SERVO_OUTPUT_RAW per 100 ms period.
+STACK: dict[str, Any] = {"output_rate_hz": 50.0, "sim_telemetry_rate_hz": 10.0,
                          "sim_params": {"FS_PILOT_INPUT": 1}, "log_level": "INFO"}
 
 
@@ -72,27 +73,24 @@ def servo_msgs(flight: Flight, last: int) -> list[Any]:
     return msgs[-last:]
 
 
-def wait_supply(stack: LoopbackStack, source: str, voltage_v: float | None = None,
+def wait_supply(stack: SimStack, source: str, voltage_v: float | None = None,
                 timeout_s: float = 20.0) -> dict[str, Any]:
-    """The status file's ``supply`` once it has `source` (and `voltage_v`, ±0.05 V)."""
-    deadline = time.monotonic() + timeout_s
-    supply: dict[str, Any] = {}
-    while time.monotonic() < deadline:
+    """The status's ``supply`` once it has `source` (and `voltage_v`, ±0.05 V)."""
+    def reached() -> bool:
         supply = stack.status().get("supply") or {}
-        if supply.get("source") == source and (
-                voltage_v is None or abs(supply["voltage_v"] - voltage_v) <= 0.05 + 1e-9):
-            return supply
-        time.sleep(0.2)
-    raise AssertionError(f"supply never became {source} {voltage_v}: {supply}")
+        return supply.get("source") == source and (
+            voltage_v is None or abs(supply["voltage_v"] - voltage_v) <= 0.05 + 1e-9)
+    assert stack.run_until(reached, timeout_s), f"supply never became {source} {voltage_v}: " \
+        f"{stack.status().get('supply')}"
+    supply: dict[str, Any] = stack.status()["supply"]
+    return supply
 
 
-def armed_when_passed(stack: LoopbackStack, gcs: MavPeer, timeout_s: float = 20.0) -> None:
-    """Arm once the daemon's preflight has passed (on a busy host some of the autopilot's
-    PARAM_VALUE answers come late: the first result can be a refusal, revised when they do)."""
-    deadline = time.monotonic() + timeout_s
-    while stack.status().get("preflight", {}).get("state") != "passed":
-        assert time.monotonic() < deadline, stack.status().get("preflight")
-        time.sleep(0.1)
+def armed_when_passed(stack: SimStack, gcs: MavPeer, timeout_s: float = 20.0) -> None:
+    """Arm once the daemon's preflight has passed."""
+    assert stack.run_until(
+        lambda: stack.status().get("preflight", {}).get("state") == "passed", timeout_s), \
+        stack.status().get("preflight")
     arm(gcs)
 
 
@@ -106,7 +104,7 @@ def set_param(gcs: MavPeer, name: str, value: float) -> None:
     raise AssertionError(f"no PARAM_VALUE echo for {name}")
 
 
-def wrench_error(stack: LoopbackStack, gcs: MavPeer, vehicle: Vehicle, true_v: float,
+def wrench_error(stack: SimStack, gcs: MavPeer, vehicle: Vehicle, true_v: float,
                  curve_v: float) -> float:
     """Fly FEASIBLE; |achieved − feasible| / |feasible| over the last 0.5 s of outputs, for a
     daemon reading the curve at `curve_v` on a battery at `true_v`."""
@@ -129,10 +127,11 @@ def wrench_error(stack: LoopbackStack, gcs: MavPeer, vehicle: Vehicle, true_v: f
 
 
 def test_following_meets_the_demand_at_13_and_16_5_v(
-        start_stack: Any, gcs_for: Any, vehicle: Vehicle, tmp_path: Path) -> None:
+        start_sim_stack: Any, gcs_for: Any, vehicle: Vehicle, tmp_path: Path) -> None:
     errors: dict[tuple[float, str], float] = {}
     for true_v in (13.0, 16.5):
-        stack = start_stack(**STACK, sim_config_path=sim_config_file(tmp_path, start_v=true_v))
+        stack = start_sim_stack(**STACK,
+                                sim_config_path=sim_config_file(tmp_path, start_v=true_v))
         gcs = gcs_for(stack)
         armed_when_passed(stack, gcs)
         supply = wait_supply(stack, "telemetry", true_v)
@@ -146,7 +145,7 @@ def test_following_meets_the_demand_at_13_and_16_5_v(
         wait_supply(stack, "config", SUPPLY_V)
         errors[true_v, "fixed"] = wrench_error(stack, gcs, vehicle, true_v, SUPPLY_V)
         assert stack.status()["allocator"]["supply_voltage_v"] == SUPPLY_V
-        stack.stop()  # one lockstep stack at a time: a busy host delays what is forwarded
+        stack.stop()
     print("achieved-wrench error vs the feasible demand:",
           {f"{v:g} V {m}": f"{100 * e:.2f} %" for (v, m), e in errors.items()})
     assert errors[13.0, "follow"] <= 0.02
@@ -156,17 +155,15 @@ def test_following_meets_the_demand_at_13_and_16_5_v(
 
 
 def test_a_draining_battery_rebuilds_and_thrust_stays_in_bounds(
-        start_stack: Any, gcs_for: Any, vehicle: Vehicle, tmp_path: Path) -> None:
+        start_sim_stack: Any, gcs_for: Any, vehicle: Vehicle, tmp_path: Path) -> None:
     start_v, end_v, drain_s = 16.8, 13.0, 120.0  # simulation time
-    # the battery drains on the lockstep simulation's clock, SPEEDUP times real time: the filter's
-    # time constant (wall clock) is scaled to match the default 2 s
-    stack = start_stack(**STACK, daemon_overrides={"battery": {"filter_tau_s": 2.0 / SPEEDUP}},
-                        sim_config_path=sim_config_file(tmp_path, start_v=start_v, end_v=end_v,
-                                                        drain_s=drain_s))
+    # the daemon's battery filter at its default time constant (2 s), on the simulation's clock
+    stack = start_sim_stack(**STACK, sim_config_path=sim_config_file(
+        tmp_path, start_v=start_v, end_v=end_v, drain_s=drain_s))
     gcs = gcs_for(stack)
     wait_supply(stack, "telemetry")
     armed_when_passed(stack, gcs)
-    flight = fly(gcs, vehicle.n_thrusters, BEYOND_13V, drain_s, wall_timeout_s=90.0)
+    flight = fly(gcs, vehicle.n_thrusters, BEYOND_13V, drain_s, timeout_s=drain_s + 30.0)
     flight_end = fly(gcs, vehicle.n_thrusters, BEYOND_13V, 2.0)
     status = stack.status()
     supply = status["supply"]

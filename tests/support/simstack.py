@@ -19,6 +19,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import dataclasses
+import gc
 import json
 from collections import deque
 from collections.abc import Awaitable, Callable
@@ -67,6 +68,11 @@ class SimStack:
         self._sim_stop = asyncio.Event()
         self._tasks: list[asyncio.Task[None]] = []
         self._stopped = False
+
+    @property
+    def daemon_config_path(self) -> Path:
+        """The daemon YAML the stack wrote (and loaded)."""
+        return self.layout.daemon_config_path
 
     # ------------------------------------------------------------------ the loop
 
@@ -202,6 +208,7 @@ class SimStack:
             if self.autopilot is not None:
                 self.autopilot.close()
             self.loop.close()
+            gc.unfreeze()  # the daemon froze what it had built at start: let a test's go
 
     def __enter__(self) -> SimStack:
         return self.start()
