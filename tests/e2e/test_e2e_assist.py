@@ -6,11 +6,11 @@ assists date their samples by reception and step their loops on the daemon's clo
 vehicle, so they meet the plant at its own pace however fast the machine computes it (a
 simulation merely sped up against a wall-clock daemon would hand them a faster plant).
 ATTITUDE at 50 Hz; the daemon asks for SCALED_PRESSURE2 itself after its preflight
-(MAV_CMD_SET_MESSAGE_INTERVAL); DEPTH HOLD is selected with MAV_CMD_DO_SET_MODE to component 191, as a ground station does; the
-tether tug is a simulator-only DEBUG_VECT "EXT_F" (N, NED); a commanded depth is
-SET_POSITION_TARGET_GLOBAL_INT to component 191. Depths and headings are the simulator's true
-state (LOCAL_POSITION_NED, ATTITUDE as forwarded to the ground station). The scenarios share
-one stack per mode family.
+(MAV_CMD_SET_MESSAGE_INTERVAL); DEPTH HOLD is selected with MAV_CMD_DO_SET_MODE to component
+191, as a ground station does; the tether tug is a simulator-only DEBUG_VECT "EXT_F" (N, NED);
+a commanded depth is SET_POSITION_TARGET_GLOBAL_INT to component 191. Depths and headings are
+the simulator's true state (LOCAL_POSITION_NED, ATTITUDE as forwarded to the ground station).
+The scenarios share one stack per mode family.
 """
 
 from __future__ import annotations

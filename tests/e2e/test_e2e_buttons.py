@@ -3,39 +3,27 @@ the simulator's ArduSub (which counts every press it sees, `ArduSub/joystick.cpp
 ArduSub's own buttons (disarm, arm) reach it, and its arm arms both (script mode: the daemon
 follows ArduSub's armed bit).
 
-Real time; a 20 Hz pymavlink ground station (`tests.support.harness.Pilot`) presses the
-buttons by number, as QGroundControl sends a gamepad's buttons to a submarine.
+On simulated time (`start_sim_stack`); a 20 Hz pymavlink ground station
+(`tests.support.simstack.SimPilot`) presses the buttons by number, as QGroundControl sends a
+gamepad's buttons to a submarine.
 """
 
 from __future__ import annotations
 
-import ast
-import time
 from typing import Any
 
-from demo.stack import LoopbackStack
 from tests.e2e.e2e_helpers import DAEMON_COMPONENT
-from tests.support.harness import Pilot
+from tests.support.simstack import SimPilot, SimStack
 
 PRESS_S = 0.3
 STABILIZE, MANUAL = 0, 19
 
 
-def _press(pilot: Pilot, button: int) -> None:
+def _press(pilot: SimPilot, button: int) -> None:
     pilot.buttons = 1 << button
-    time.sleep(PRESS_S)
+    pilot.stack.run_for(PRESS_S)
     pilot.buttons = 0
-    time.sleep(PRESS_S)
-
-
-def _ardusub_presses(stack: LoopbackStack) -> dict[str, int]:
-    """The presses the simulator's ArduSub acted on, from its exit log line."""
-    stack.stop()
-    for line in stack.sim_log.read_text().splitlines():
-        if "button presses " in line:
-            presses: dict[str, int] = ast.literal_eval(line.split("button presses ", 1)[1])
-            return presses
-    raise AssertionError(f"no button presses line:\n{stack.log_tail(stack.sim_log)}")
+    pilot.stack.run_for(PRESS_S)
 
 
 def _heartbeat(gcs: Any, component: int, custom_mode: int) -> Any:
@@ -49,28 +37,26 @@ def _heartbeat_disarmed(gcs: Any) -> Any:
 
 
 def test_daemon_buttons_stay_with_it_and_ardusubs_arm_button_reaches_ardusub(
-        start_stack: Any, gcs_for: Any) -> None:
-    stack: LoopbackStack = start_stack(log_level="INFO", sim_telemetry_rate_hz=50.0)
+        start_sim_stack: Any, gcs_for: Any) -> None:
+    stack: SimStack = start_sim_stack(log_level="INFO", sim_telemetry_rate_hz=50.0)
     gcs = gcs_for(stack)
     stack.wait_preflight()
-    with Pilot(gcs) as pilot:
-        time.sleep(0.5)
+    with stack.pilot(gcs) as pilot:
+        stack.run_for(0.5)
         assert stack.status()["pilot"]["gain"] == 1.0  # the stack flies at full gain
         _press(pilot, 12)  # gain_dec on ArduSub, gain_down here
         _press(pilot, 3)  # mode_stabilize on ArduSub, the assist mode here
-        assert _heartbeat(gcs, DAEMON_COMPONENT, STABILIZE) is not None, stack.log_tail(
-            stack.daemon_log)
+        assert _heartbeat(gcs, DAEMON_COMPONENT, STABILIZE) is not None, stack.status()
         assert _heartbeat(gcs, 1, MANUAL) is not None  # ArduSub's own mode never changed
         assert stack.status()["armed"] is False
         # the simulator's ArduSub starts armed: its own disarm and arm buttons (4, 6) reach it
         _press(pilot, 4)
         assert _heartbeat_disarmed(gcs) is not None
         _press(pilot, 6)
-        deadline = time.monotonic() + 5.0
-        while time.monotonic() < deadline and not stack.status()["armed"]:
-            time.sleep(0.1)
+        stack.run_until(lambda: stack.status()["armed"], 5.0)
         status = stack.status()
         assert status["armed"] and status["autopilot"]["armed"], status["autopilot"]
         assert status["pilot"]["gain"] == 0.75 and status["pilot"]["presses"] == 2
     # ArduSub saw the arm press and nothing of the daemon's buttons (no gain_dec, no mode)
-    assert _ardusub_presses(stack) == {"arm": 1, "disarm": 1}
+    assert stack.autopilot is not None
+    assert stack.autopilot.button_presses() == {"arm": 1, "disarm": 1}

@@ -3,12 +3,12 @@
 The simulator's vehicle has thruster 1 (front right) reversed; the daemon allocates for the
 shipped vehicle until MOT1_DIR = -1 is set over MAVLink. Then the allocator is rebuilt with the
 thruster reversed (its PWM mirrored, its bounds mirrored: a T200's forward side now pushes
-against d_b) and the simulator applies the wrench asked for. Real time, 50 Hz output.
+against d_b) and the simulator applies the wrench asked for. On simulated time
+(`start_sim_stack`), 50 Hz output.
 """
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 from typing import Any
 
@@ -16,11 +16,11 @@ import numpy as np
 import yaml
 
 from allocator import Allocator, Vehicle
-from demo.stack import LoopbackStack
 from tests.e2e.e2e_helpers import arm, demanded, drain, fly
 from tests.support.procs import VEHICLE_FILE, MavPeer, manual_control
+from tests.support.simstack import SimStack
 
-FLIGHT_S = 1.5  # per manoeuvre, real time: the thrust has settled (T200 lag) by its end
+FLIGHT_S = 1.5  # per manoeuvre, simulation time: the thrust has settled (T200 lag) by its end
 HALF_FORWARD = (500, 0, 500, 0)
 # full astern and to starboard: thruster 1 (d_b aft and to starboard) at its positive bound,
 # which reversed is the T200's weaker reverse side
@@ -44,8 +44,8 @@ def _set_and_read(gcs: MavPeer, name: str, value: float, names: set[str]) -> dic
     drain(gcs)  # the telemetry piled up meanwhile: the answer must not wait behind it
     gcs.send(gcs.mav.param_set_encode(1, 191, name.encode(), value, 9))
     got: dict[str, float] = {}
-    deadline = time.monotonic() + 5.0
-    while set(got) != names and time.monotonic() < deadline:
+    deadline = gcs.now() + 5.0
+    while set(got) != names and gcs.now() < deadline:
         manual_control(gcs)
         for msg in gcs.collect(0.05, "PARAM_VALUE"):
             if msg.param_id in names:
@@ -53,11 +53,11 @@ def _set_and_read(gcs: MavPeer, name: str, value: float, names: set[str]) -> dic
     return got
 
 
-def test_reversed_thruster_restored_by_mot_dir(start_stack, gcs_for, vehicle: Vehicle,
+def test_reversed_thruster_restored_by_mot_dir(start_sim_stack, gcs_for, vehicle: Vehicle,
                                                tmp_path: Path) -> None:
     # the stack gives its vehicle to the simulator; the daemon keeps the shipped one
-    stack: LoopbackStack = start_stack(vehicle_path=_thruster_1_reversed(tmp_path),
-                                       daemon_overrides={"vehicle": str(VEHICLE_FILE)})
+    stack: SimStack = start_sim_stack(vehicle_path=_thruster_1_reversed(tmp_path),
+                                      daemon_overrides={"vehicle": str(VEHICLE_FILE)})
     gcs = gcs_for(stack)
     arm(gcs)
     n = vehicle.n_thrusters

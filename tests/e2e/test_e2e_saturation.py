@@ -3,23 +3,22 @@
 With stage 1 `exact` and `garus` (switched live with PARAM_SET ALLOC_FEAS, as a ground
 station would) the wrench the simulator applies (TAU_B) points within 1° of the demand. For
 comparison, an ArduSub-style mix of the same sticks with each motor clipped to ±1
-(bench/ardusub_mix.py) bends it by far more.
+(bench/ardusub_mix.py) bends it by far more. On simulated time (`start_sim_stack`), a lockstep
+simulation paced by the daemon's 200 Hz output.
 """
 
 from __future__ import annotations
-
-import time
 
 import numpy as np
 import pytest
 
 from allocator import Allocator, Distribution, Feasibility, Vehicle
 from bench.ardusub_mix import ardusub_baseline
-from demo.stack import LoopbackStack
 from service.config.daemon_config import load_service_config
 from service.params.table import FEASIBILITY_CODES
 from tests.e2e.e2e_helpers import angle_deg, arm, controlled_dofs, demanded, fly
 from tests.support.procs import MavPeer
+from tests.support.simstack import SimStack
 
 STICKS = (1000, 0, 500, 1000)  # full forward, full yaw right
 MAV_PARAM_TYPE_REAL32 = 9
@@ -42,12 +41,12 @@ def _applied_direction(gcs: MavPeer, vehicle: Vehicle, tau_d: np.ndarray,
     """Fly the sticks until the daemon's scale is the new mode's, then the mean TAU_B."""
     want = Allocator(vehicle, feasibility, Distribution.MIN_NORM,
                      compensate_coupling=True).allocate(tau_d)
-    deadline = time.monotonic() + 10.0  # the daemon's telemetry comes at 10 Hz of wall time
+    deadline = gcs.now() + 10.0  # the daemon's telemetry comes at 10 Hz
     while True:
         flight = fly(gcs, vehicle.n_thrusters, STICKS, 1.0)
         if flight.named.get("ALLOC_SCL", -1.0) == pytest.approx(want.scale, abs=1e-3):
             break
-        assert time.monotonic() < deadline, f"ALLOC_SCL never became {want.scale:.4f}: " \
+        assert gcs.now() < deadline, f"ALLOC_SCL never became {want.scale:.4f}: " \
             f"{flight.named}"
     flight = fly(gcs, vehicle.n_thrusters, STICKS, 1.0)  # thruster lag settles (tau 0.05 s)
     last = flight.window(0.5)
@@ -60,8 +59,9 @@ def _applied_direction(gcs: MavPeer, vehicle: Vehicle, tau_d: np.ndarray,
     return tau_b, want.scale
 
 
-def test_saturating_demand_keeps_its_direction(start_stack, gcs_for, vehicle: Vehicle) -> None:
-    stack: LoopbackStack = start_stack(lockstep=True, output_rate_hz=200.0)
+def test_saturating_demand_keeps_its_direction(start_sim_stack, gcs_for,
+                                               vehicle: Vehicle) -> None:
+    stack: SimStack = start_sim_stack(lockstep=True, output_rate_hz=200.0)
     gcs = gcs_for(stack)
     arm(gcs)
     tau_d = demanded(stack, *STICKS)

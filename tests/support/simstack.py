@@ -41,7 +41,7 @@ from simulator.config import check_rates
 from simulator.virtual_time import VirtualTimeLoop
 from tests.support.procs import MavPeer
 
-__all__ = ["SimPeer", "SimStack"]
+__all__ = ["SimPeer", "SimPilot", "SimStack"]
 
 _T = TypeVar("_T")
 _SIM_PORT = 14555
@@ -187,6 +187,11 @@ class SimStack:
         self.peers.append(peer)
         return peer
 
+    def pilot(self, peer: SimPeer, rate_hz: float = 20.0) -> SimPilot:
+        """A ground station's MANUAL_CONTROL stream from `peer` while the stack runs (enter it:
+        `with stack.pilot(gcs) as pilot: ...`)."""
+        return SimPilot(self, peer, rate_hz)
+
     def stop(self) -> None:
         """The daemon first (neutral), then the simulator; close the loop. Idempotent."""
         if self._stopped:
@@ -266,3 +271,35 @@ class SimPeer(MavPeer):
         dropped = len(self._inbox)
         self._inbox.clear()
         return dropped
+
+
+class SimPilot:
+    """MANUAL_CONTROL at `rate_hz` of simulated time from a task on the stack's loop, sticks and
+    the 32 buttons settable (as `tests.support.harness.Pilot`, whose thread keeps wall time)."""
+
+    def __init__(self, stack: SimStack, peer: SimPeer, rate_hz: float) -> None:
+        self.stack = stack
+        self.peer = peer
+        self.rate_hz = rate_hz
+        self.x = 0
+        self.buttons = 0
+        self.sent = 0
+        self._task: asyncio.Task[None] | None = None
+
+    async def _run(self) -> None:
+        period_s = 1.0 / self.rate_hz
+        while True:
+            buttons = self.buttons
+            self.peer.send(self.peer.mav.manual_control_encode(
+                1, self.x, 0, 500, 0, buttons & 0xFFFF, buttons >> 16 & 0xFFFF))
+            self.sent += 1
+            await asyncio.sleep(period_s)
+
+    def __enter__(self) -> SimPilot:
+        self._task = self.stack.loop.create_task(self._run(), name="pilot")
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._task is not None:
+            self._task.cancel()
+            self._task = None
