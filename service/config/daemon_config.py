@@ -19,7 +19,6 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import logging
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -71,7 +70,6 @@ __all__ = [
     "ArmingConfig",
     "AutopilotConfig",
     "BatteryConfig",
-    "DaemonFile",
     "FailsafeAction",
     "FailsafeConfig",
     "Fallback",
@@ -264,8 +262,9 @@ class TelemetryConfig:
 
 
 @pydantic.dataclasses.dataclass(frozen=True, config=SECTION)
-class DaemonFile:
-    """The file itself: what `config/daemon.yaml` may hold (each section optional)."""
+class ServiceConfig:
+    """The whole daemon configuration: what `config/daemon.yaml` may hold (each section
+    optional), and the file it came from."""
 
     vehicle: RelativePath = Field(description="path of the vehicle file (required)")
     identity: IdentityConfig = Field(default_factory=IdentityConfig)
@@ -284,31 +283,16 @@ class DaemonFile:
         default=None, description="MQTT telemetry and tuning: the `mqtt:` table below")
     log_level: Annotated[str, Strict(), AfterValidator(check_log_level)] = Field(
         default="INFO", description=f"one of {', '.join(LOG_LEVELS)}")
+    source: str = Field(
+        default="<defaults>", description="the file this configuration came from (not a key)")
 
-
-@dataclass(frozen=True)
-class ServiceConfig:
-    """The whole daemon configuration."""
-
-    source: str
-    vehicle_path: Path
-    identity: IdentityConfig = field(default_factory=IdentityConfig)
-    links: LinksConfig = field(default_factory=LinksConfig)
-    pilot: PilotConfig = field(default_factory=PilotConfig)
-    allocation: AllocationConfig = field(default_factory=AllocationConfig)
-    output: OutputConfig = field(default_factory=OutputConfig)
-    autopilot: AutopilotConfig = field(default_factory=AutopilotConfig)
-    failsafe: FailsafeConfig = field(default_factory=FailsafeConfig)
-    battery: BatteryConfig = field(default_factory=BatteryConfig)
-    arming: ArmingConfig = field(default_factory=ArmingConfig)
-    parameters: ParametersConfig = field(default_factory=ParametersConfig)
-    signing: SigningSection = field(default_factory=SigningSection)
-    telemetry: TelemetryConfig = field(default_factory=TelemetryConfig)
-    mqtt: Any = None  # service.mqtt.config.MqttConfig, or None when that module is absent
-    log_level: str = "INFO"
+    @property
+    def vehicle_path(self) -> Path:
+        """The vehicle file (the `vehicle` key, relative to the config file's directory)."""
+        return self.vehicle
 
     def replace(self, **changes: Any) -> ServiceConfig:
-        """A copy with some top-level fields replaced (command-line overrides)."""
+        """A copy with some top-level fields replaced (command-line overrides), validated."""
         return dataclasses.replace(self, **changes)
 
 
@@ -344,7 +328,7 @@ def _prepare(raw: dict[Any, Any]) -> dict[Any, Any]:
     return raw
 
 
-_FILE = TypeAdapter(DaemonFile)
+_FILE = TypeAdapter(ServiceConfig)
 
 
 def load_service_config(path: str | Path) -> ServiceConfig:
@@ -359,16 +343,13 @@ def load_service_config(path: str | Path) -> ServiceConfig:
         raw = {}
     if not isinstance(raw, dict):
         raise ConfigError(where, "<root>", raw, "must be a mapping")
+    if "source" in raw:  # a field of the configuration, filled in here: not a key of the file
+        raise ConfigError(where, "source", raw["source"], "unknown key")
     try:
-        parsed = _FILE.validate_python(_prepare(raw),
+        parsed = _FILE.validate_python({**_prepare(raw), "source": where},
                                        context={BASE_DIR: file.resolve().parent})
     except ValidationError as exc:
-        raise config_error(exc, where, DaemonFile) from exc
+        raise config_error(exc, where, ServiceConfig) from exc
     if parsed.signing.require_signing and parsed.signing.key_file is None:
         raise ConfigError(where, "signing.require_signing", True, "needs signing.key_file")
-    # every section of the file is the field of the same name (a new section: declare it, add
-    # it to DaemonFile and ServiceConfig); `vehicle` and `mqtt` are the two the loader converts
-    sections = {f.name: getattr(parsed, f.name) for f in dataclasses.fields(DaemonFile)
-                if f.name not in ("vehicle", "mqtt")}
-    return ServiceConfig(source=where, vehicle_path=parsed.vehicle,
-                         mqtt=_mqtt(parsed.mqtt, where), **sections)
+    return parsed.replace(mqtt=_mqtt(parsed.mqtt, where))

@@ -12,7 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from allocator.declare_reference import render_reference, write_reference
-from service.config.daemon_config import DaemonFile, FullStick
+from service.config.daemon_config import FullStick, ServiceConfig
 from service.config.pilot_controls import GainConfig
 from service.mqtt.config import MqttConfig
 
@@ -36,8 +36,8 @@ _NOT_KEYS = frozenset({("mqtt", "source")})  # filled in by the loader, refused 
 
 def config_reference() -> str:
     """The Markdown reference of every key of the daemon configuration file."""
-    return render_reference(_HEADER, DaemonFile, nested=_NESTED, not_keys=_NOT_KEYS,
-                            skip=frozenset({"mqtt"}), sections=(("mqtt", MqttConfig),))
+    return render_reference(_HEADER, ServiceConfig, nested=_NESTED, not_keys=_NOT_KEYS,
+                            skip=frozenset({"mqtt", "source"}), sections=(("mqtt", MqttConfig),))
 
 
 def write_config_reference(path: Path) -> None:

@@ -1,31 +1,51 @@
-"""The configuration is declared once: every key has a description, the file's sections are the
-configuration's sections, and a value out of bounds is refused when built in code too."""
+"""The configuration is declared once: every key has a description, the file's shape is the
+configuration itself, and a value out of bounds is refused when built in code too."""
 
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 from typing import get_type_hints
 
 import pytest
 from pydantic import ValidationError
 
-from service.config.daemon_config import DaemonFile, OutputConfig, PilotConfig, ServiceConfig
+from service.config.daemon_config import (
+    OutputConfig,
+    PilotConfig,
+    ServiceConfig,
+    load_service_config,
+)
+from service.errors import ConfigError
 from service.mqtt.config import MqttConfig
 
 
 def _sections() -> dict[str, type]:
-    hints = get_type_hints(DaemonFile)
+    hints = get_type_hints(ServiceConfig)
     return {name: kind for name, kind in hints.items()
             if isinstance(kind, type) and dataclasses.is_dataclass(kind)}
 
 
-def test_file_sections_are_the_configuration_sections() -> None:
-    service = get_type_hints(ServiceConfig)
+def test_the_file_fills_the_configuration_directly(tmp_path: Path) -> None:
     sections = _sections()
     assert len(sections) >= 11
+    built = ServiceConfig(source="x", vehicle=tmp_path / "v.yaml")
     for name, kind in sections.items():
-        assert service[name] is kind, name
-        assert getattr(ServiceConfig(source="x", vehicle_path=None), name) == kind(), name  # type: ignore[arg-type]
+        assert getattr(built, name) == kind(), name
+    path = tmp_path / "daemon.yaml"
+    path.write_text("vehicle: v.yaml\n", encoding="utf-8")
+    loaded = load_service_config(path)
+    assert loaded.source == str(path)
+    assert loaded.vehicle_path == tmp_path.resolve() / "v.yaml"
+    assert all(getattr(loaded, name) == kind() for name, kind in sections.items()
+               if name != "mqtt")
+
+
+def test_source_is_not_a_key_of_the_file(tmp_path: Path) -> None:
+    path = tmp_path / "daemon.yaml"
+    path.write_text("vehicle: v.yaml\nsource: elsewhere\n", encoding="utf-8")
+    with pytest.raises(ConfigError, match=r"daemon.yaml: source: unknown key, got 'elsewhere'"):
+        load_service_config(path)
 
 
 def test_every_key_is_described() -> None:

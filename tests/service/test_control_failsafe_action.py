@@ -33,7 +33,7 @@ def _frame(msg: Any) -> Any:
 
 def _control(action: int, hold_s: float = 30.0) -> ThrustControl:
     vehicle = load_vehicle(VEHICLE_FILE)
-    config = ServiceConfig(source="<test>", vehicle_path=VEHICLE_FILE)
+    config = ServiceConfig(source="<test>", vehicle=VEHICLE_FILE)
     registry = ParameterRegistry(build_specs(config, vehicle), None,
                                  validator=make_validator(vehicle))
     registry.set_many({"FS_TIMEOUT": TIMEOUT_S, "FS_ACTION": action, "FS_HOLD_S": hold_s,
@@ -141,9 +141,8 @@ def test_motor_direction_mirrors_the_bounds_and_a_refused_rebuild_puts_both_back
     assert registry.set("MOT2_DIR", 1).ok
     assert (registry.get("THR2_FMAX"), registry.get("THR2_FMIN")) == pytest.approx((51.4, -39.9))
     # restoring after a refused rebuild puts the values back as they were, unmirrored
-    control.restoring = True
-    registry.set_many({"MOT2_DIR": -1, "THR2_FMAX": 51.4, "THR2_FMIN": -39.9})
-    control.restoring = False
+    control.restore_params({"MOT2_DIR": -1, "THR2_FMAX": 51.4, "THR2_FMIN": -39.9})
+    assert registry.get("MOT2_DIR") == -1 and not control.restoring
     assert (registry.get("THR2_FMAX"), registry.get("THR2_FMIN")) == pytest.approx((51.4, -39.9))
 
 
