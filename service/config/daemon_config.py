@@ -7,7 +7,8 @@ value types from `service.config.declare`); the same declarations validate the f
 `load_service_config(path)` reads the YAML file, checks every value, refuses unknown keys, and
 raises `ConfigError` ("<file>: <key.path>: <reason>, got <value>") on the first problem. Paths in
 the file (vehicle, parameter file, key file, status file) are relative to the file's directory.
-The `mqtt:` section is delegated to `service.mqtt.config.parse_mqtt_config`.
+The `mqtt:` section is declared in `service.config.mqtt_config` and read by its
+`parse_mqtt_config` (it also checks the keys that depend on each other).
 The vehicle file itself is loaded by the daemon with `allocator.load_vehicle`.
 A key that seeds a tunable parameter (pilot.deadzone, pilot.expo, pilot.gain.*,
 failsafe.timeout_s, failsafe.hold_s, output.rate_hz, battery.threshold_v, battery.stale_s) is
@@ -17,8 +18,6 @@ bounded by that parameter's range, `service.params.ranges.PARAM_RANGES`.
 from __future__ import annotations
 
 import dataclasses
-import importlib
-import logging
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -45,6 +44,7 @@ from service.config.declare import (
     config_error,
     seeded,
 )
+from service.config.mqtt_config import MqttConfig, parse_mqtt_config
 from service.config.pilot_controls import ButtonMap, GainConfig, default_buttons
 from service.config.values import (
     LOG_LEVELS,
@@ -76,6 +76,7 @@ __all__ = [
     "FullStick",
     "IdentityConfig",
     "LinksConfig",
+    "MqttConfig",
     "OutputConfig",
     "OutputMode",
     "ParametersConfig",
@@ -87,8 +88,6 @@ __all__ = [
     "load_service_config",
     "parse_link_url",
 ]
-
-_log = logging.getLogger(__name__)
 
 
 @pydantic.dataclasses.dataclass(frozen=True, config=SECTION)
@@ -279,8 +278,8 @@ class ServiceConfig:
     parameters: ParametersConfig = Field(default_factory=ParametersConfig)
     signing: SigningSection = Field(default_factory=SigningSection)
     telemetry: TelemetryConfig = Field(default_factory=TelemetryConfig)
-    mqtt: Any = Field(
-        default=None, description="MQTT telemetry and tuning: the `mqtt:` table below")
+    mqtt: MqttConfig = Field(
+        default_factory=MqttConfig, description="MQTT telemetry and tuning (off by default)")
     log_level: Annotated[str, Strict(), AfterValidator(check_log_level)] = Field(
         default="INFO", description=f"one of {', '.join(LOG_LEVELS)}")
     source: str = Field(
@@ -305,16 +304,6 @@ def parse_link_url(text: object, path: str, key: str) -> str:
     except ValueError as exc:
         raise ConfigError(path, key, text, f"invalid endpoint URL ({exc})") from exc
     return text
-
-
-def _mqtt(raw: object, path: str) -> Any:
-    try:
-        module = importlib.import_module("service.mqtt.config")
-    except ModuleNotFoundError:
-        if raw is not None:
-            _log.warning("%s: mqtt: section ignored, MQTT support is not installed", path)
-        return None
-    return module.parse_mqtt_config(raw, path)
 
 
 def _prepare(raw: dict[Any, Any]) -> dict[Any, Any]:
@@ -345,11 +334,13 @@ def load_service_config(path: str | Path) -> ServiceConfig:
         raise ConfigError(where, "<root>", raw, "must be a mapping")
     if "source" in raw:  # a field of the configuration, filled in here: not a key of the file
         raise ConfigError(where, "source", raw["source"], "unknown key")
+    prepared = _prepare(raw)
+    mqtt = prepared.pop("mqtt", None)  # its own reader: keys that depend on each other
     try:
-        parsed = _FILE.validate_python({**_prepare(raw), "source": where},
+        parsed = _FILE.validate_python({**prepared, "source": where},
                                        context={BASE_DIR: file.resolve().parent})
     except ValidationError as exc:
         raise config_error(exc, where, ServiceConfig) from exc
     if parsed.signing.require_signing and parsed.signing.key_file is None:
         raise ConfigError(where, "signing.require_signing", True, "needs signing.key_file")
-    return parsed.replace(mqtt=_mqtt(parsed.mqtt, where))
+    return parsed.replace(mqtt=parse_mqtt_config(mqtt, where))

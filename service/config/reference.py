@@ -14,7 +14,6 @@ from pathlib import Path
 from allocator.declare_reference import render_reference, write_reference
 from service.config.daemon_config import FullStick, ServiceConfig
 from service.config.pilot_controls import GainConfig
-from service.mqtt.config import MqttConfig
 
 __all__ = ["config_reference", "write_config_reference"]
 
@@ -22,22 +21,23 @@ _HEADER = """\
 # Daemon configuration reference
 
 Generated from the declarations in `service/config/daemon_config.py` and
-`service/mqtt/config.py` by `make config-reference`; do not edit by hand. Every key is optional
-except `vehicle`; an unknown key, a wrong type or a value out of bounds stops the daemon with one
-line naming the file, the key and the value. Relative paths are relative to the file's directory.
-A key that seeds a tunable parameter is bounded by that parameter's range.
+`service/config/mqtt_config.py` by `make config-reference`; do not edit by hand. Every key is
+optional except `vehicle`; an unknown key, a wrong type or a value out of bounds stops the daemon
+with one line naming the file, the key and the value. Relative paths are relative to the file's
+directory. A key that seeds a tunable parameter is bounded by that parameter's range.
 """
 
 # sections the file spells differently from the field they fill
 _NESTED: dict[tuple[str, str], type] = {("pilot", "full_stick"): FullStick,
                                          ("pilot", "gain"): GainConfig}
-_NOT_KEYS = frozenset({("mqtt", "source")})  # filled in by the loader, refused in the file
+# filled in by the loader, refused in the file (the top level's `source`: `skip`)
+_NOT_KEYS = frozenset({("mqtt", "source")})
 
 
 def config_reference() -> str:
     """The Markdown reference of every key of the daemon configuration file."""
     return render_reference(_HEADER, ServiceConfig, nested=_NESTED, not_keys=_NOT_KEYS,
-                            skip=frozenset({"mqtt", "source"}), sections=(("mqtt", MqttConfig),))
+                            skip=frozenset({"source"}))
 
 
 def write_config_reference(path: Path) -> None:

@@ -51,6 +51,7 @@ from service.atomic_file import write_json_atomic
 if TYPE_CHECKING:
     from service.daemon.control import ThrustControl
     from service.daemon.daemon import Daemon
+    from service.mqtt.link import MqttLink
 
 _log = logging.getLogger("service.daemon.daemon")  # the daemon's log, as before
 
@@ -180,10 +181,10 @@ def log_counters(status: dict[str, Any]) -> None:
     _log.info("counters %s", json.dumps(counters, separators=(",", ":")))
 
 
-def make_mqtt_link(daemon: Daemon) -> Any:
+def make_mqtt_link(daemon: Daemon) -> MqttLink | None:
     """The daemon's MQTT link, None when MQTT is not enabled."""
     cfg = daemon.config.mqtt
-    if cfg is None or not getattr(cfg, "enabled", False):
+    if not cfg.enabled:
         return None
     # aiomqtt is imported only when MQTT is enabled: the daemon must start fast
     from service.mqtt.link import MqttLink

@@ -24,7 +24,7 @@ from paho.mqtt.properties import Properties
 from paho.mqtt.reasoncodes import ReasonCode
 from paho.mqtt.subscribeoptions import SubscribeOptions
 
-from service.mqtt.config import MqttConfig
+from service.config.mqtt_config import MqttConfig
 
 __all__ = ["RETAIN_AS_PUBLISHED", "let_will_fire", "session_client"]
 

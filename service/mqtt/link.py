@@ -40,9 +40,9 @@ import aiomqtt
 
 from mavlink_bridge.counters import Counters
 from mavlink_bridge.ratelimit import RateLimitFilter
+from service.config.mqtt_config import MqttConfig, parse_mqtt_config, read_password_file
 from service.errors import ConfigError
 from service.mqtt.client import RETAIN_AS_PUBLISHED, let_will_fire, session_client
-from service.mqtt.config import MqttConfig, parse_mqtt_config, read_password_file
 from service.mqtt.messages import MqttTopics, apply_tuning_request, params_payload, to_json_bytes
 from service.params.registry import ParameterRegistry
 

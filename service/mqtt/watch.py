@@ -20,7 +20,7 @@ from typing import Any
 import aiomqtt
 
 from mavlink_bridge import Clock
-from service.mqtt.config import MqttConfig, read_password_file
+from service.config.mqtt_config import MqttConfig, read_password_file
 from service.mqtt.messages import MqttTopics
 
 __all__ = ["TelemetryWatch"]

@@ -16,8 +16,8 @@ from service.config.daemon_config import (
     ServiceConfig,
     load_service_config,
 )
+from service.config.mqtt_config import MqttConfig
 from service.errors import ConfigError
-from service.mqtt.config import MqttConfig
 
 
 def _sections() -> dict[str, type]:
@@ -48,8 +48,21 @@ def test_source_is_not_a_key_of_the_file(tmp_path: Path) -> None:
         load_service_config(path)
 
 
+def test_mqtt_is_a_typed_section_always_present(tmp_path: Path) -> None:
+    assert _sections()["mqtt"] is MqttConfig
+    path = tmp_path / "daemon.yaml"
+    path.write_text("vehicle: v.yaml\n", encoding="utf-8")
+    assert load_service_config(path).mqtt == MqttConfig(source=str(path))  # off
+    path.write_text("vehicle: v.yaml\nmqtt:\n  enabled: true\n  port: 1884\n", encoding="utf-8")
+    mqtt = load_service_config(path).mqtt
+    assert (mqtt.enabled, mqtt.port, mqtt.source) == (True, 1884, str(path))
+    path.write_text("vehicle: v.yaml\nmqtt:\n  enabled: yes please\n", encoding="utf-8")
+    with pytest.raises(ConfigError, match=r"daemon.yaml: mqtt.enabled: must be true or false"):
+        load_service_config(path)
+
+
 def test_every_key_is_described() -> None:
-    for kind in [*_sections().values(), MqttConfig]:
+    for kind in _sections().values():
         for name, info in kind.__pydantic_fields__.items():  # type: ignore[attr-defined]
             assert info.description, f"{kind.__name__}.{name}"
 

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
+from service.config.mqtt_config import MqttConfig, parse_mqtt_config, read_password_file
 from service.errors import ConfigError
-from service.mqtt.config import MqttConfig, parse_mqtt_config, read_password_file
 
 
 def test_absent_section_is_disabled_defaults() -> None:

@@ -231,7 +231,7 @@ _CHILD = textwrap.dedent(
     """
     import asyncio, sys
     from service.mqtt.link import MqttLink
-    from service.mqtt.config import MqttConfig
+    from service.config.mqtt_config import MqttConfig
     from service.params.registry import ParameterRegistry, ParamSpec
     cfg = MqttConfig(enabled=True, host="127.0.0.1", port=int(sys.argv[1]), keepalive_s=5)
     reg = ParameterRegistry([ParamSpec("GAIN", 0.5, 0.0, 1.0, "g")], None)

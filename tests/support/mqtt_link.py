@@ -10,7 +10,7 @@ from dataclasses import dataclass, field, replace
 
 import aiomqtt
 
-from service.mqtt.config import MqttConfig
+from service.config.mqtt_config import MqttConfig
 from service.mqtt.link import MqttLink
 from service.params.registry import ParamSpec
 from tests.support.brokers import MosquittoBroker

@@ -36,10 +36,8 @@ SUBPACKAGE_CYCLES: tuple[frozenset[str], ...] = (
     # service.config.daemon_config / .declare / .pilot_controls import service.params
     # (failsafe_params, ranges) and service.pilot.buttons; service.pilot.mapping and
     # service.params.metadata (inside specs_for) import service.config.daemon_config;
-    # service.config.reference imports service.mqtt.config, which imports service.config.declare;
-    # service.mqtt.link / .messages import service.params.registry; service.params.table and
-    # .slew_params import service.pilot (gain, shaping)
-    frozenset({"service.config", "service.mqtt", "service.params", "service.pilot"}),
+    # service.params.table and .slew_params import service.pilot (gain, shaping)
+    frozenset({"service.config", "service.params", "service.pilot"}),
     # simulator (autopilot, ardusub_setup, cli, sim_file, __init__) imports simulator.ardusub,
     # whose params, script and vehicle modules import simulator.params; simulator.ardusub_setup
     # imports simulator.ftp, whose filesystem imports simulator.errors
