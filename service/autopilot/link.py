@@ -60,7 +60,7 @@ class AutopilotLink:
         self._rl = RateLimitedLog(_log, 10.0)
         self._armed_changed = armed_changed
         self._arm_when_passed = config.arming.start_armed
-        control.arming.armed = False  # nothing is armed before the autopilot is checked
+        control.arming.command(False)  # nothing is armed before the autopilot is checked
         settings = settings_from_config(config, vehicle, script_version=float(SCRIPT_VERSION))
         self.preflight = Preflight(settings, target_system=self.ids[0],
                                    target_component=self.ids[1], send=self._send, report=say,
@@ -68,9 +68,8 @@ class AutopilotLink:
         self.preflight.listeners.append(self._on_preflight)
         self.buttons = PilotButtons(
             config.pilot, control.pilot, arm=self.request_arm, set_mode=control.assists.request,
-            notify=lambda severity, text: control.notices.append((severity, text)),
-            clock=self.clock)
-        control.on_buttons = self.buttons.on_frame
+            notify=control.notice, clock=self.clock)
+        control.set_buttons_handler(self.buttons.on_frame)
         self.manual = ManualForwarder(config.autopilot.fallback, owned_mask(config.pilot.buttons))
         self._forward_manual = True
 

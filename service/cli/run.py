@@ -19,7 +19,7 @@ from mavlink_bridge.log_setup import LOG_FORMATS, setup_logging
 
 __all__ = ["register", "run_command"]
 
-_log = logging.getLogger("service.run")
+_log = logging.getLogger(__name__)
 _CLI = "command line"
 
 

@@ -16,13 +16,18 @@ class Arming:
     """Armed/disarmed, with the autopilot's last reported state for edge detection."""
 
     def __init__(self, armed: bool = False) -> None:
-        self.armed = armed
+        self._armed = armed
         self._autopilot_armed: bool | None = None
+
+    @property
+    def armed(self) -> bool:
+        """Whether thrust may follow the pilot (changed by `command` and `follow` only)."""
+        return self._armed
 
     def command(self, arm: bool) -> bool:
         """Apply an arm/disarm command; returns whether the state changed."""
-        changed = arm != self.armed
-        self.armed = arm
+        changed = arm != self._armed
+        self._armed = arm
         return changed
 
     def observe(self, autopilot_armed: bool) -> bool:

@@ -6,7 +6,7 @@ source/target/age check → the sender's order (`service.pilot.ordering`) →
 `PilotMapper.wrench` → `SlewLimiter.shape` → `Allocator.allocate` →
 `OutputSender.send`.
 One pilot drives at a time: the first allowed ground station heard keeps control until its
-input times out; frames of another are counted, and `notices` tells the daemon what to say.
+input times out; frames of another are counted, and `take_notices` hands the daemon what to say.
 Neutral (zero thrust, 1500 µs) whenever disarmed, in failsafe (unless its action holds depth,
 `service.daemon.failsafe`: the assists' command on a zero pilot wrench), or when allocation fails.
 When each frame goes is `service.daemon.pacing`'s rule: new input at once within the `OUT_MAX_HZ`
@@ -25,7 +25,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from allocator import Allocation, AllocatorError, Vehicle
+from allocator import Allocation, Allocator, AllocatorError, Vehicle
 from mavlink_bridge import Clock, MavlinkEndpoint, mavlink2
 from service.assist import PilotSticks
 from service.config.daemon_config import OutputMode, ServiceConfig
@@ -146,9 +146,9 @@ class ThrustControl:
         self.order = FrameOrder(self.timeout_s)
         self.fs = FailsafeHold(FailsafeAction.of_code(values[FS_ACTION]), values["FS_HOLD_S"])
         self.stopped = False  # the daemon is stopping: neutral from now on, whatever comes
-        self.restoring = False  # putting parameters back after a refused rebuild
+        self._restoring = False  # putting parameters back after a refused rebuild
         self.pacer = OutputPacer(values["OUT_RATE_HZ"], values["OUT_MAX_HZ"], clock())
-        self.autopilot: MavlinkEndpoint | None = None  # set once the link is open
+        self._autopilot: MavlinkEndpoint | None = None  # set once the link is open
         self.system_id = config.identity.system_id
         self._gcs_ids = frozenset(config.pilot.gcs_system_ids)
         self._resumed = False
@@ -157,27 +157,52 @@ class ThrustControl:
         self.rebuild_event = asyncio.Event()  # set: `service.daemon.rebuild` looks again
         self._pilot: tuple[int, int] | None = None  # (system, component) in control
         self._ignored: set[tuple[int, int]] = set()  # others heard (and said) meanwhile
-        self.notices: list[tuple[int, str]] = []  # (MAV_SEVERITY, text) for the daemon to say
+        self._notices: list[tuple[int, str]] = []  # (MAV_SEVERITY, text) for the daemon to say
         self._loop: asyncio.AbstractEventLoop | None = None
         self._deferred: asyncio.TimerHandle | None = None  # an input frame over the budget
         # the pilot's buttons of an accepted frame (service.daemon.buttons), and whether the
         # frame ends a silence
-        self.on_buttons: Callable[[Any, bool], None] | None = None
-        self.assists = DaemonAssists(vehicle, values,
-                                     lambda sev, text: self.notices.append((sev, text)),
-                                     clock=clock)
+        self._on_buttons: Callable[[Any, bool], None] | None = None
+        self.assists = DaemonAssists(vehicle, values, self.notice, clock=clock)
         self.assists.set_param = lambda name, value: _set_quietly(registry, name, value)
         self._battery_config = config.battery
         self.battery = BatteryFollower(
             self._follow_settings(values), vehicle.curve_table.voltage_range_v,
             self.spec.supply_voltage_v, self.rebuild_event.set,
-            lambda sev, text: self.notices.append((sev, text)), clock=clock)
+            self.notice, clock=clock)
         registry.subscribe(self._on_param_change)
 
     @property
     def period_s(self) -> float:
         """The refresh period, s (1/OUT_RATE_HZ)."""
         return self.pacer.period_s
+
+    # ------------------------------------------------------------------ wiring
+
+    def attach_autopilot(self, endpoint: MavlinkEndpoint | None) -> None:
+        """Send the commands on ``endpoint`` from now on (the autopilot's link, once open)."""
+        self._autopilot = endpoint
+
+    def set_buttons_handler(self, handler: Callable[[Any, bool], None] | None) -> None:
+        """Hand the buttons of every accepted MANUAL_CONTROL to ``handler(msg, first)``
+        (`service.daemon.buttons`; ``first``: the frame ends a silence), before its sticks."""
+        self._on_buttons = handler
+
+    # ------------------------------------------------------------------ notices
+
+    def notice(self, severity: int, text: str) -> None:
+        """Queue ``text`` (MAV_SEVERITY ``severity``) for the daemon to log and say."""
+        self._notices.append((severity, text))
+
+    @property
+    def notices(self) -> tuple[tuple[int, str], ...]:
+        """The (MAV_SEVERITY, text) queued and not yet taken."""
+        return tuple(self._notices)
+
+    def take_notices(self) -> list[tuple[int, str]]:
+        """The (MAV_SEVERITY, text) queued, oldest first; the queue is empty afterwards."""
+        notices, self._notices = self._notices, []
+        return notices
 
     # ------------------------------------------------------------------ hot path
 
@@ -210,8 +235,8 @@ class ThrustControl:
         if not self.order.admit(pilot, msg.get_seq(), rx_s):
             return False  # older than, or a copy of, a frame applied: counted there
         self.counters.manual_control += 1
-        if self.on_buttons is not None:  # before the sticks: a gain step counts for this frame
-            self.on_buttons(msg, self.failsafe)
+        if self._on_buttons is not None:  # before the sticks: a gain step counts for this frame
+            self._on_buttons(msg, self.failsafe)
         self._tau_d = self.pilot.wrench_values(
             msg.x, msg.y, msg.z, msg.r, msg.s, msg.t, msg.enabled_extensions
         )
@@ -235,11 +260,11 @@ class ThrustControl:
             if pilot not in self._ignored:
                 self._ignored.add(pilot)
                 # one STATUSTEXT (50 characters): "Pilot 255/190 ignored: 254/190 in control"
-                self.notices.append((_WARNING, f"Pilot {pilot[0]}/{pilot[1]} ignored: "
+                self._notices.append((_WARNING, f"Pilot {pilot[0]}/{pilot[1]} ignored: "
                                      f"{active[0]}/{active[1]} in control"))
             return False
         if active is not None:
-            self.notices.append((_NOTICE, f"Pilot {pilot[0]}/{pilot[1]} in control"))
+            self._notices.append((_NOTICE, f"Pilot {pilot[0]}/{pilot[1]} in control"))
         self._pilot = pilot
         self._ignored = set()
         return True
@@ -296,7 +321,7 @@ class ThrustControl:
             # the timeout never goes out: the process may have been frozen between accepting a
             # frame and sending it, or a timer may run before the failsafe tick after a stall
             self.command = self.neutral
-        self.output.send(self.command, self.autopilot)
+        self.output.send(self.command, self._autopilot)
         self.pacer.sent_input(now_s, self.command.pwm_list())
 
     def _send_deferred(self) -> None:
@@ -333,7 +358,7 @@ class ThrustControl:
             self._send_now(now_s)
             return FailsafeEvent.LOST
         if self.failsafe and (ended := self.fs.ended(now_s, self.assists.mode)) is not None:
-            self.notices.append((_WARNING, ended))
+            self._notices.append((_WARNING, ended))
             self.command = self.neutral
             self._send_now(now_s)
         event = FailsafeEvent.NONE
@@ -345,7 +370,7 @@ class ThrustControl:
                 self._deferred.cancel()
                 self._deferred = None
             self.command = self._allocate()  # the assists' cycle: their correction moves
-            self.output.send(self.command, self.autopilot)
+            self.output.send(self.command, self._autopilot)
             self.pacer.sent_refresh(now_s, self.command.pwm_list())
         return event
 
@@ -381,6 +406,42 @@ class ThrustControl:
     def _follow_settings(self, values: dict[str, float]) -> FollowSettings:
         return FollowSettings.of(values, self._battery_config.filter_tau_s,
                                  self._battery_config.max_jump_v)
+
+    # ------------------------------------------------------------------ allocator in force
+
+    def install_allocator(self, allocator: Allocator, spec: AllocatorSpec,
+                          params: AllocatorSpec) -> None:
+        """Put ``allocator`` in force (call between two hot-path calls, on the loop's thread):
+        ``spec`` is what it was built from, ``params`` the parameters' spec (the same but for
+        the supply voltage); the command in force goes through it at once when armed and not
+        in failsafe, else the command is its neutral."""
+        # plain attribute swaps between two hot-path calls (same thread): atomic for them
+        self.allocator, self.neutral, self.spec = allocator, allocator.neutral(), spec
+        self.param_spec = params
+        self.counters.rebuilds += 1
+        if self.arming.armed and not self.failsafe:
+            self.drive()  # the pilot's current demand, through the new allocator
+        else:
+            self.command = self.neutral
+
+    def set_param_spec(self, params: AllocatorSpec) -> None:
+        """The parameters' spec is now ``params``, and the allocator in force already fits it."""
+        self.param_spec = params
+
+    @property
+    def restoring(self) -> bool:
+        """Parameters are being put back (`restore_params`): not changes to act on."""
+        return self._restoring
+
+    def restore_params(self, values: dict[str, float]) -> None:
+        """Put ``values`` back into the registry after a refused rebuild: those that differ,
+        as a restore (``MOTn_DIR`` mirrors no bounds), not as a change to act on."""
+        registry = self.registry
+        self._restoring = True
+        try:
+            registry.set_many({k: v for k, v in values.items() if registry.get(k) != v})
+        finally:
+            self._restoring = False
 
     # ------------------------------------------------------------------ parameters
 

@@ -225,8 +225,7 @@ class Daemon:
                 self._say(f"Pilot input lost: {control.fs.doing}", mavlink2.MAV_SEVERITY_CRITICAL)
             elif event == FailsafeEvent.RESUMED:
                 _log.info("pilot input resumed")
-            if control.notices:
-                notices, control.notices = control.notices, []
+            if notices := control.take_notices():
                 self._announce.notices(notices)
             self.notifier.watchdog_due(now)
             # deadlines, not a fixed sleep: no drift (see service.daemon.pacing)
@@ -236,7 +235,7 @@ class Daemon:
         while True:
             msg = heartbeat_message(armed=self.control.arming.armed, failsafe=self.control.failsafe,
                                     custom_mode=int(self.control.assists.mode))
-            for endpoint in self._endpoints():
+            for endpoint in self.endpoints():
                 endpoint.send(msg)
             if self._warnings_unsaid and self.gcs is not None and self.gcs.peers:
                 self._warnings_unsaid = False
@@ -261,7 +260,7 @@ class Daemon:
         while True:
             await asyncio.sleep(1.0)
             self._announce.check(self.clock())
-            write_daemon_status(self)
+            write_daemon_status(self, self._rl)
             if (dropped := self.control.order.report(self.clock())) is not None:
                 _log.warning("%s", dropped)
             if self.clock() >= next_log_s:
@@ -277,7 +276,7 @@ class Daemon:
             await asyncio.wait({self._mqtt_task}, timeout=_GOODBYE_TIMEOUT_S)
         raise _StopRequested
 
-    def _endpoints(self) -> list[MavlinkEndpoint]:
+    def endpoints(self) -> list[MavlinkEndpoint]:
         """The open links, each once (GCS and autopilot may share one socket)."""
         out: list[MavlinkEndpoint] = []
         for endpoint in (self.gcs, self.autopilot):
@@ -286,6 +285,21 @@ class Daemon:
         return out
 
     # ------------------------------------------------------------------ status
+
+    @property
+    def stopping(self) -> bool:
+        """The shutdown has begun (input no longer taken, thrusters neutral)."""
+        return self._stopping
+
+    def autopilot_heartbeat(self) -> dict[str, Any]:
+        """Whether the autopilot's HEARTBEAT still comes: the status file's
+        ``autopilot.heartbeat``, ``heartbeat_age_s`` and ``losses``."""
+        return self._announce.autopilot.as_dict(self.clock())
+
+    @property
+    def mqtt_counters(self) -> dict[str, int] | None:
+        """The MQTT link's counters (None: MQTT not enabled)."""
+        return None if self._mqtt is None else self._mqtt.counters
 
     def status(self) -> dict[str, Any]:
         """The state written to the status file (see `service.daemon.status`)."""
@@ -373,7 +387,7 @@ class Daemon:
                 links.autopilot, name="autopilot", on_message=self._on_autopilot, **common
             )
             self.link.attach(self.autopilot, shared=False)
-        self.control.autopilot = self.autopilot
+        self.control.attach_autopilot(self.autopilot)
         self.params.attach(self.gcs)
 
     async def run(self) -> None:
@@ -402,7 +416,7 @@ class Daemon:
                 saver.subscribe(self.params.on_saved)
             self._accepting = True
             self.control.start_clock()
-            write_daemon_status(self)
+            write_daemon_status(self, self._rl)
             self.notifier.ready(f"gcs {self.config.links.gcs}, {self.control.output.mode.value}")
             assert self.gcs is not None
             _log.info(
@@ -430,7 +444,7 @@ class Daemon:
             self.params.close()
             if not self.registry.stop_background(_PARAM_FLUSH_TIMEOUT_S):
                 _log.error("parameter file write still running at exit")
-            write_daemon_status(self)
+            write_daemon_status(self, self._rl)
             log_counters(self.status())
             for endpoint in (self.gcs, self.autopilot):
                 if endpoint is not None:

@@ -5,8 +5,9 @@
 telemetry going stale is noticed without a sample). The spec to build is the parameters'
 (`allocator_spec`) with the supply voltage the follower selects (`BatteryFollower.select`); an
 equal spec builds nothing. The build runs in a worker thread (`build_allocator`) and the result
-is swapped in between two hot-path calls. A build that fails keeps the previous allocator and
-puts the previous parameter values back into the registry (the voltage in use stays).
+is swapped in between two hot-path calls (`ThrustControl.install_allocator`). A build that fails
+keeps the previous allocator and puts the previous parameter values back into the registry
+(`ThrustControl.restore_params`; the voltage in use stays).
 """
 
 from __future__ import annotations
@@ -18,15 +19,15 @@ import logging
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
-from allocator import Allocator, AllocatorError
-from service.params.table import AllocatorSpec, allocator_spec, build_allocator, spec_values
+from allocator import AllocatorError
+from service.params.table import allocator_spec, build_allocator, spec_values
 
 if TYPE_CHECKING:
     from service.daemon.control import ThrustControl
 
 __all__ = ["CHECK_PERIOD_S", "rebuild_loop"]
 
-_log = logging.getLogger("service.daemon.control")  # the allocator's log line, as before
+_log = logging.getLogger(__name__)
 #: The longest the loop sleeps without a rebuild request: the staleness check's period.
 CHECK_PERIOD_S = 0.5
 
@@ -43,7 +44,7 @@ async def rebuild_loop(control: ThrustControl, say_error: Callable[[str], None])
         voltage_v, source = battery.select(params.supply_voltage_v, control.clock())
         spec = dataclasses.replace(params, supply_voltage_v=voltage_v)
         if spec == control.spec:
-            control.param_spec = params
+            control.set_param_spec(params)
             battery.commit(voltage_v, source)
             continue
         try:
@@ -52,28 +53,8 @@ async def rebuild_loop(control: ThrustControl, say_error: Callable[[str], None])
             control.counters.rebuild_failures += 1
             _log.error("allocator rebuild failed, previous settings kept: %s", exc)
             say_error(f"Allocation change refused: {exc}")
-            old = spec_values(control.param_spec)
-            registry = control.registry
-            control.restoring = True  # values put back, not a change to act on (MOTn_DIR)
-            try:
-                registry.set_many({k: v for k, v in old.items() if registry.get(k) != v})
-            finally:
-                control.restoring = False
+            control.restore_params(spec_values(control.param_spec))
             continue
-        _install(control, new, spec, params)
+        control.install_allocator(new, spec, params)
         battery.commit(voltage_v, source)
         _log.info("allocator rebuilt: %s", spec)
-
-
-def _install(control: ThrustControl, new: Allocator, spec: AllocatorSpec,
-             params: AllocatorSpec) -> None:
-    """Put ``new`` in force: ``spec`` is what it was built from, ``params`` the parameters'
-    spec (the same but for the voltage); the command in force goes through it at once."""
-    # plain attribute swaps between two hot-path calls (same thread): atomic for them
-    control.allocator, control.neutral, control.spec = new, new.neutral(), spec
-    control.param_spec = params
-    control.counters.rebuilds += 1
-    if control.arming.armed and not control.failsafe:
-        control.drive()  # the pilot's current demand, through the new allocator
-    else:
-        control.command = control.neutral

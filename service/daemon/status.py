@@ -45,6 +45,7 @@ from typing import TYPE_CHECKING, Any
 
 from mavlink_bridge import MavlinkEndpoint
 from mavlink_bridge.counters import Counters
+from mavlink_bridge.ratelimit import RateLimitedLog
 from service import version
 from service.atomic_file import write_json_atomic
 
@@ -53,7 +54,7 @@ if TYPE_CHECKING:
     from service.daemon.daemon import Daemon
     from service.mqtt.link import MqttLink
 
-_log = logging.getLogger("service.daemon.daemon")  # the daemon's log, as before
+_log = logging.getLogger(__name__)
 
 __all__ = ["DaemonCounters", "daemon_status", "links_status", "log_counters", "make_mqtt_link",
            "write_daemon_status", "write_status_file"]
@@ -111,20 +112,19 @@ def daemon_status(daemon: Daemon) -> dict[str, Any]:
         "uptime_s": daemon.clock() - daemon.started_s,
         "armed": control.arming.armed,
         "failsafe": control.failsafe,
-        "stopping": daemon._stopping,
+        "stopping": daemon.stopping,
         "warnings": list(daemon.warnings),
         "output_mode": daemon.config.output.mode.value,
         "preflight": link["preflight"],
         # what the link knows (armed, ids) and whether its heartbeat still comes
-        "autopilot": {**link["autopilot"],
-                      **daemon._announce.autopilot.as_dict(daemon.clock())},
-        "links": links_status(daemon._endpoints()),
+        "autopilot": {**link["autopilot"], **daemon.autopilot_heartbeat()},
+        "links": links_status(daemon.endpoints()),
         "daemon": control.counters.as_dict(),
         "pilot": {**control.pilot.counters.as_dict(), **daemon.link.buttons.status()},
         "pilot_order": control.order.counters.as_dict(),
         "output": control.output.counters.as_dict(),
         "params": daemon.params.counters.as_dict(),
-        "mqtt": None if daemon._mqtt is None else daemon._mqtt.counters,
+        "mqtt": daemon.mqtt_counters,
         "assist": control.assists.status(),
         **control_status(control),
     }
@@ -162,15 +162,16 @@ def control_status(control: ThrustControl) -> dict[str, Any]:
     }
 
 
-def write_daemon_status(daemon: Daemon) -> None:
-    """`daemon_status` into the configured status file, if any (a failure is logged)."""
+def write_daemon_status(daemon: Daemon, log: RateLimitedLog) -> None:
+    """`daemon_status` into the configured status file, if any (a failure is logged through
+    ``log``, the daemon's own rate limit)."""
     path: Path | None = daemon.config.telemetry.status_file
     if path is None:
         return
     try:
         write_status_file(path, daemon.status())
     except (OSError, ValueError) as exc:
-        daemon._rl.log(logging.WARNING, "status", "cannot write status file %s: %s", path, exc)
+        log.log(logging.WARNING, "status", "cannot write status file %s: %s", path, exc)
 
 
 def log_counters(status: dict[str, Any]) -> None:
