@@ -42,7 +42,7 @@ def short_repr(value: object) -> str:
     return text
 
 
-def config_error_text(path: str, key: str, reason: str, value: object = NO_VALUE) -> str:
+def config_error_text(path: str, key: str, value: object, reason: str) -> str:
     """``"<file>: <key.path>: <reason>, got <value>"`` (no ``got`` part for :data:`NO_VALUE`)."""
     text = f"{path}: {key}: {reason}"
     if value is not NO_VALUE:
@@ -58,12 +58,14 @@ class VehicleConfigError(AllocatorError, ValueError):
     """A vehicle description that cannot be used.
 
     ``str()`` is ``"<file>: <key.path>: <reason>, got <value>"`` so a command-line tool can print
-    it as its one line of diagnosis. The parts stay available as fields.
+    it as its one line of diagnosis. The parts stay available as fields. The arguments come in
+    the order of every configuration error of the product (file, key, value, reason); the value
+    is :data:`NO_VALUE` when there is none to show.
     """
 
-    def __init__(self, path: str, key: str, reason: str, value: object = NO_VALUE) -> None:
+    def __init__(self, path: str, key: str, value: object, reason: str) -> None:
         self.path = path
         self.key = key
-        self.reason = reason
         self.value = value
-        super().__init__(config_error_text(path, key, reason, value))
+        self.reason = reason
+        super().__init__(config_error_text(path, key, value, reason))

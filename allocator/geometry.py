@@ -121,7 +121,7 @@ class Vehicle:
         """A validated copy with new thrust limits or direction for thruster ``index``
         (0-based)."""
         if not 0 <= index < self.n_thrusters:
-            raise VehicleConfigError(self.source, "thrusters", "no thruster with this index", index)
+            raise VehicleConfigError(self.source, "thrusters", index, "no thruster with this index")
         old = self.thrusters[index]
         new = dataclasses.replace(
             old,
@@ -138,16 +138,16 @@ class Vehicle:
 def _check_thruster(path: str, i: int, t: Thruster) -> None:
     key = f"thrusters[{i}]"
     if not (np.isfinite(t.f_max_n) and t.f_max_n > 0):
-        raise VehicleConfigError(path, f"{key}.f_max_n", "must be > 0", t.f_max_n)
+        raise VehicleConfigError(path, f"{key}.f_max_n", t.f_max_n, "must be > 0")
     if not (np.isfinite(t.f_min_n) and t.f_min_n < 0):
-        raise VehicleConfigError(path, f"{key}.f_min_n", "must be < 0", t.f_min_n)
+        raise VehicleConfigError(path, f"{key}.f_min_n", t.f_min_n, "must be < 0")
     if not np.all(np.isfinite(t.r_b_m)):
-        raise VehicleConfigError(path, f"{key}.r_b_m", "must be finite", t.r_b_m.tolist())
+        raise VehicleConfigError(path, f"{key}.r_b_m", t.r_b_m.tolist(), "must be finite")
     norm = float(np.linalg.norm(t.d_b))
     if not (np.isfinite(norm) and abs(norm - 1.0) <= 1e-3):
-        raise VehicleConfigError(path, f"{key}.d_b", "must be a unit vector", t.d_b.tolist())
+        raise VehicleConfigError(path, f"{key}.d_b", t.d_b.tolist(), "must be a unit vector")
     if t.channel < 1:
-        raise VehicleConfigError(path, f"{key}.channel", "must be >= 1", t.channel)
+        raise VehicleConfigError(path, f"{key}.channel", t.channel, "must be >= 1")
 
 
 def _missing_dof(t_mat: FloatArray) -> int | None:
@@ -174,44 +174,44 @@ def validate_vehicle(vehicle: Vehicle) -> None:
     """Check limits, channels, subsystem membership and rank; raise VehicleConfigError."""
     path = vehicle.source
     if not vehicle.thrusters:
-        raise VehicleConfigError(path, "thrusters", "at least one thruster is needed", [])
+        raise VehicleConfigError(path, "thrusters", [], "at least one thruster is needed")
     for i, t in enumerate(vehicle.thrusters):
         _check_thruster(path, i, t)
     channels = [t.channel for t in vehicle.thrusters]
     for i, c in enumerate(channels):
         if channels.index(c) != i:
-            raise VehicleConfigError(path, f"thrusters[{i}].channel", "used twice", c)
+            raise VehicleConfigError(path, f"thrusters[{i}].channel", c, "used twice")
     used_thrusters: dict[int, int] = {}
     used_dofs: dict[int, int] = {}
     for k, sub in enumerate(vehicle.subsystems):
         key = f"subsystems[{k}]"
         if not sub.dofs:
-            raise VehicleConfigError(path, f"{key}.dofs", "must name at least one DOF", [])
+            raise VehicleConfigError(path, f"{key}.dofs", [], "must name at least one DOF")
         for j in sub.thrusters:
             if j in used_thrusters:
-                raise VehicleConfigError(path, f"{key}.thrusters", "thruster already in "
-                                         f"subsystems[{used_thrusters[j]}]",
-                                         vehicle.thrusters[j].name)
+                raise VehicleConfigError(path, f"{key}.thrusters", vehicle.thrusters[j].name,
+                                         f"thruster already in subsystems[{used_thrusters[j]}]")
             used_thrusters[j] = k
         for dof in sub.dofs:
             if dof in used_dofs:
-                raise VehicleConfigError(path, f"{key}.dofs", "DOF already controlled by "
-                                         f"subsystems[{used_dofs[dof]}]", DOF_NAMES[dof])
+                raise VehicleConfigError(path, f"{key}.dofs", DOF_NAMES[dof],
+                                         f"DOF already controlled by subsystems[{used_dofs[dof]}]")
             used_dofs[dof] = k
         missing = _missing_dof(vehicle.subsystem_matrix(k))
         if missing is not None:
             raise VehicleConfigError(
                 path, f"{key}.dofs",
+                list(sub.dof_names),
                 f"thrusters {[vehicle.thrusters[j].name for j in sub.thrusters]} cannot produce "
-                f"{DOF_NAMES[sub.dofs[missing]]} independently of the other DOFs (rank-deficient)",
-                list(sub.dof_names))
+                f"{DOF_NAMES[sub.dofs[missing]]} independently of the other DOFs (rank-deficient)")
     for j, t in enumerate(vehicle.thrusters):
         if j not in used_thrusters:
-            raise VehicleConfigError(path, f"thrusters[{j}]", "not used by any subsystem", t.name)
+            raise VehicleConfigError(path, f"thrusters[{j}]", t.name, "not used by any subsystem")
     lo, hi = vehicle.curve_table.voltage_range_v
     if not lo <= vehicle.supply_voltage_v <= hi:
-        raise VehicleConfigError(path, "supply_voltage_v", f"must be within the thrust table's "
-                                 f"{lo:g}-{hi:g} V", vehicle.supply_voltage_v)
+        raise VehicleConfigError(path, "supply_voltage_v", vehicle.supply_voltage_v,
+                                 f"must be within the thrust table's {lo:g}-{hi:g} V")
     if not vehicle.pwm_min_us < vehicle.pwm_neutral_us < vehicle.pwm_max_us:
-        raise VehicleConfigError(path, "pwm", "need min_us < neutral_us < max_us",
-                                 [vehicle.pwm_min_us, vehicle.pwm_neutral_us, vehicle.pwm_max_us])
+        raise VehicleConfigError(path, "pwm",
+                                 [vehicle.pwm_min_us, vehicle.pwm_neutral_us, vehicle.pwm_max_us],
+                                 "need min_us < neutral_us < max_us")

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from allocator.errors import AllocatorError, VehicleConfigError
+from allocator.errors import NO_VALUE, AllocatorError, VehicleConfigError
 from allocator.geometry import (
     DOF_INDEX,
     Subsystem,
@@ -47,10 +47,10 @@ def _merge_defaults(path: str, doc: Mapping[Any, Any], allowed: frozenset[str]) 
     (a thruster's own keys win)."""
     defaults = doc.get("thruster_defaults", {})
     if not isinstance(defaults, Mapping):
-        raise VehicleConfigError(path, "thruster_defaults", "must be a mapping", defaults)
+        raise VehicleConfigError(path, "thruster_defaults", defaults, "must be a mapping")
     for k in defaults:
         if k not in allowed:
-            raise VehicleConfigError(path, f"thruster_defaults.{k}", "unknown key", defaults[k])
+            raise VehicleConfigError(path, f"thruster_defaults.{k}", defaults[k], "unknown key")
     thrusters = doc.get("thrusters", _MISSING)
     if isinstance(thrusters, list):
         thrusters = [{**defaults, **t} if isinstance(t, Mapping) else t for t in thrusters]
@@ -79,15 +79,15 @@ def _subsystem(path: str, k: int, entry: SubsystemEntry, names: dict[str, int]) 
     dofs: list[int] = []
     for j, dof in enumerate(entry.dofs):
         if DOF_INDEX[dof] in dofs:
-            raise VehicleConfigError(path, f"{key}.dofs[{j}]", "listed twice", dof)
+            raise VehicleConfigError(path, f"{key}.dofs[{j}]", dof, "listed twice")
         dofs.append(DOF_INDEX[dof])
     members: list[int] = []
     for j, name in enumerate(entry.thrusters):
         if name not in names:
             raise VehicleConfigError(path, f"{key}.thrusters[{j}]",
-                                     "must be the name of a thruster", name)
+                                     name, "must be the name of a thruster")
         if names[name] in members:
-            raise VehicleConfigError(path, f"{key}.thrusters[{j}]", "listed twice", name)
+            raise VehicleConfigError(path, f"{key}.thrusters[{j}]", name, "listed twice")
         members.append(names[name])
     return Subsystem(name=entry.name, dofs=tuple(dofs), thrusters=tuple(members))
 
@@ -98,34 +98,34 @@ def load_thruster_curve(path: str | Path) -> ThrusterCurve:
     try:
         text = read_config_text(path)
     except ConfigFileError as exc:
-        raise VehicleConfigError(exc.path, exc.where, exc.reason) from exc
+        raise VehicleConfigError(exc.path, exc.where, NO_VALUE, exc.reason) from exc
     rows = list(csv.DictReader(io.StringIO(text, newline="")))
     tables: dict[float, dict[float, float]] = {}
     for n, row in enumerate(rows, start=2):
         try:
             v, p, f = (float(row[c]) for c in ("voltage_V", "pwm_us", "force_kgf"))
         except (KeyError, TypeError, ValueError) as exc:
-            raise VehicleConfigError(src, f"line {n}", "needs numeric voltage_V, pwm_us, "
-                                     "force_kgf", dict(row)) from exc
+            raise VehicleConfigError(src, f"line {n}", dict(row),
+                                     "needs numeric voltage_V, pwm_us, force_kgf") from exc
         if not all(math.isfinite(x) for x in (v, p, f)):
             # float() reads "nan" and "inf": a NaN thrust would reach the allocator's tables
-            raise VehicleConfigError(src, f"line {n}", "voltage_V, pwm_us and force_kgf must be "
-                                     "finite numbers", {k: row[k] for k in
-                                                        ("voltage_V", "pwm_us", "force_kgf")})
+            raise VehicleConfigError(src, f"line {n}",
+                                     {k: row[k] for k in ("voltage_V", "pwm_us", "force_kgf")},
+                                     "voltage_V, pwm_us and force_kgf must be finite numbers")
         tables.setdefault(v, {})[p] = f * KGF_N
     if not tables:
-        raise VehicleConfigError(src, "<file>", "holds no rows")
+        raise VehicleConfigError(src, "<file>", NO_VALUE, "holds no rows")
     voltages = sorted(tables)
     grid = sorted(tables[voltages[0]])
     for v in voltages:
         if sorted(tables[v]) != grid:
-            raise VehicleConfigError(src, f"voltage_V={v:g}", "PWM values differ from the "
-                                     f"{voltages[0]:g} V table", len(tables[v]))
+            raise VehicleConfigError(src, f"voltage_V={v:g}", len(tables[v]),
+                                     f"PWM values differ from the {voltages[0]:g} V table")
     thrust = [[tables[v][p] for p in grid] for v in voltages]
     try:
         return ThrusterCurve(voltages, grid, thrust, source=src)
     except AllocatorError as exc:  # too few points, non-increasing grid: name the file
-        raise VehicleConfigError(src, "<file>", str(exc)) from exc
+        raise VehicleConfigError(src, "<file>", NO_VALUE, str(exc)) from exc
 
 
 def load_vehicle(path: str | Path) -> Vehicle:
@@ -143,20 +143,20 @@ def load_vehicle(path: str | Path) -> Vehicle:
     try:
         doc = load_yaml_file(path)
     except ConfigFileError as exc:
-        raise VehicleConfigError(exc.path, exc.where, exc.reason) from exc
+        raise VehicleConfigError(exc.path, exc.where, NO_VALUE, exc.reason) from exc
     if not isinstance(doc, Mapping):
-        raise VehicleConfigError(src, "<top>", "must be a mapping", doc)
+        raise VehicleConfigError(src, "<top>", doc, "must be a mapping")
     try:
         parsed = VEHICLE_FILE.validate_python(
             _merge_defaults(src, doc, DEFAULTABLE_KEYS))
     except ValidationError as exc:
         problem = config_problem(exc, VehicleFile, indexed=True)
-        raise VehicleConfigError(src, problem.key, problem.reason, problem.value) from exc
+        raise VehicleConfigError(src, problem.key, problem.value, problem.reason) from exc
     thrusters = tuple(_thruster(t) for t in parsed.thrusters)
     names: dict[str, int] = {}
     for i, t in enumerate(thrusters):
         if t.name in names:
-            raise VehicleConfigError(src, f"thrusters[{i}].name", "used twice", t.name)
+            raise VehicleConfigError(src, f"thrusters[{i}].name", t.name, "used twice")
         names[t.name] = i
     subsystems = tuple(_subsystem(src, k, s, names) for k, s in enumerate(parsed.subsystems))
     table_name = parsed.curve_table
@@ -165,7 +165,7 @@ def load_vehicle(path: str | Path) -> Vehicle:
     try:
         curve = load_thruster_curve(table_path)
     except VehicleConfigError as exc:
-        raise VehicleConfigError(src, "curve_table", f"{exc}", table_name) from exc
+        raise VehicleConfigError(src, "curve_table", table_name, f"{exc}") from exc
     vehicle = Vehicle(
         name=parsed.name,
         thrusters=thrusters,

@@ -24,4 +24,4 @@ class ConfigError(ServiceError, ValueError):
         self.key = key
         self.value = value
         self.reason = reason
-        super().__init__(config_error_text(self.path, key, reason, value))
+        super().__init__(config_error_text(self.path, key, value, reason))

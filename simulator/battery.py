@@ -76,7 +76,7 @@ def battery_schedule(section: BatterySection | None, path: str, default_v: float
     for key, value in (("start_v", start_v), ("end_v", end_v)):
         if not lo <= value <= hi:
             raise SimConfigError(path, f"battery.{key}",
-                                 f"must be within the thrust table's {lo:g}-{hi:g} V", value)
+                                 value, f"must be within the thrust table's {lo:g}-{hi:g} V")
     return BatterySchedule(start_v, end_v, section.drain_s)
 
 
@@ -95,7 +95,7 @@ def parse_battery(raw: object, path: str, default_v: float,
         section = _SECTION.validate_python(raw)
     except ValidationError as exc:
         problem = config_problem(exc, BatterySection, indexed=True, prefix="battery")
-        raise SimConfigError(path, problem.key, problem.reason, problem.value) from exc
+        raise SimConfigError(path, problem.key, problem.value, problem.reason) from exc
     return battery_schedule(section, path, default_v, range_v)
 
 

@@ -140,12 +140,12 @@ def _varied(path: str, body: BodyParameters, thrusters: ThrusterModelConfig,
     except ValueError as exc:
         key, value = ("buoyancy_n", plant.buoyancy_n) if plant.buoyancy_n is not None else (
             "mass_scale", plant.mass_scale)
-        raise SimConfigError(path, f"plant.{key}", str(exc), value) from exc
+        raise SimConfigError(path, f"plant.{key}", value, str(exc)) from exc
     try:
         plant.thrust_scales(n_thrusters)
     except ValueError as exc:
-        raise SimConfigError(path, "plant.thrust_scale_by_thruster", str(exc),
-                             plant.thrust_scale_by_thruster) from exc
+        raise SimConfigError(path, "plant.thrust_scale_by_thruster", plant.thrust_scale_by_thruster,
+                             str(exc)) from exc
     if plant.thrust_time_constant_s is not None:
         thrusters = dataclasses.replace(thrusters,
                                         time_constant_s=plant.thrust_time_constant_s)
@@ -155,19 +155,19 @@ def _varied(path: str, body: BodyParameters, thrusters: ThrusterModelConfig,
 def _load_vehicle(raw: dict[Any, Any], path: str) -> Vehicle:
     vehicle_ref = raw.get("vehicle")
     if not isinstance(vehicle_ref, str) or not vehicle_ref:
-        raise SimConfigError(path, "vehicle", "must name the vehicle geometry file", vehicle_ref)
+        raise SimConfigError(path, "vehicle", vehicle_ref, "must name the vehicle geometry file")
     try:
         return load_vehicle(Path(path).parent / vehicle_ref)
     except AllocatorError as exc:
-        raise SimConfigError(path, "vehicle", f"cannot load it ({exc})", vehicle_ref) from exc
+        raise SimConfigError(path, "vehicle", vehicle_ref, f"cannot load it ({exc})") from exc
     except OSError as exc:
-        raise SimConfigError(path, "vehicle", f"cannot read it ({exc})", vehicle_ref) from exc
+        raise SimConfigError(path, "vehicle", vehicle_ref, f"cannot read it ({exc})") from exc
 
 
 def parse_sim_config(raw: object, path: str, vehicle: Vehicle | None = None) -> SimConfig:
     """Validate a parsed YAML document; ``vehicle`` overrides the file's ``vehicle:`` key."""
     if not isinstance(raw, dict):
-        raise SimConfigError(path, "<top>", "must be a mapping", raw)
+        raise SimConfigError(path, "<top>", raw, "must be a mapping")
     if vehicle is None:
         vehicle = _load_vehicle(raw, path)
     elif "vehicle" not in raw:
@@ -176,19 +176,19 @@ def parse_sim_config(raw: object, path: str, vehicle: Vehicle | None = None) -> 
         parsed = SIM_FILE.validate_python(raw, context={BASE_DIR: Path(path).parent})
     except ValidationError as exc:
         problem = config_problem(exc, SimFile, indexed=True)
-        raise SimConfigError(path, problem.key, problem.reason, problem.value) from exc
+        raise SimConfigError(path, problem.key, problem.value, problem.reason) from exc
     body = parsed.body.parameters()
     for i in range(6):
         if body.damping_linear[i] == 0.0 and body.damping_quadratic[i] == 0.0:
             raise SimConfigError(
                 path, f"body.damping_linear[{i}]",
-                "each DOF needs some linear or quadratic damping", 0.0,
+                0.0, "each DOF needs some linear or quadratic damping",
             )
     check_rates(parsed.timing, path, "timing.telemetry_rate_hz")
     if abs(parsed.initial.attitude_deg[1]) >= 80.0:
         raise SimConfigError(path, "initial.attitude_deg[1]",
-                             "pitch must be within ±80° (Euler angles are singular at ±90°)",
-                             parsed.initial.attitude_deg[1])
+                             parsed.initial.attitude_deg[1],
+                             "pitch must be within ±80° (Euler angles are singular at ±90°)")
     default_v = vehicle.supply_voltage_v if parsed.thrusters.supply_voltage_v is None else (
         parsed.thrusters.supply_voltage_v)
     battery = battery_schedule(parsed.battery, path, default_v,
@@ -204,8 +204,8 @@ def check_rates(timing: TimingConfig, path: str, key: str) -> None:
     if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
         raise SimConfigError(
             path, key,
-            f"must divide physics_rate_hz ({timing.physics_rate_hz:g}) a whole number of times",
             timing.telemetry_rate_hz,
+            f"must divide physics_rate_hz ({timing.physics_rate_hz:g}) a whole number of times",
         )
 
 
@@ -220,5 +220,5 @@ def load_sim_config(path: str | Path) -> SimConfig:
     try:
         raw = load_yaml_file(path)
     except ConfigFileError as exc:  # too large, not UTF-8, aliases, too deep, not YAML
-        raise SimConfigError(name, exc.where, exc.reason, NO_VALUE) from exc
+        raise SimConfigError(name, exc.where, NO_VALUE, exc.reason) from exc
     return parse_sim_config(raw, name)

@@ -17,9 +17,9 @@ class SimConfigError(SimulatorError, ValueError):
     ``str()`` is ``"<file>: <key.path>: <reason>, got <value>"``; the parts are kept as fields.
     """
 
-    def __init__(self, path: str, key: str, reason: str, value: object) -> None:
+    def __init__(self, path: str, key: str, value: object, reason: str) -> None:
         self.path = path
         self.key = key
-        self.reason = reason
         self.value = value
-        super().__init__(config_error_text(path, key, reason, value))
+        self.reason = reason
+        super().__init__(config_error_text(path, key, value, reason))
