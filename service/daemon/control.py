@@ -446,7 +446,7 @@ class ThrustControl:
     # ------------------------------------------------------------------ parameters
 
     def _on_param_change(self, name: str, value: float) -> None:
-        effect = effect_of(name)
+        effect = effect_of(self.registry, name)  # as declared with the parameter
         if effect is Effect.PILOT:
             apply_pilot(self.pilot, self.registry.snapshot())
         elif effect is Effect.FAILSAFE:
@@ -463,10 +463,12 @@ class ThrustControl:
         elif effect is Effect.OUTPUT_RATE:
             values = self.registry.snapshot()
             self.pacer.set_rates(values["OUT_RATE_HZ"], values["OUT_MAX_HZ"])
-        else:
-            if name.startswith("MOT") and name.endswith("_DIR") and not self.restoring:
+        elif effect is Effect.MOTOR_DIRECTION:
+            if not self.restoring:
                 # the thruster's own forward and reverse limits now push the other way along d_b
                 self.registry.set_many(mirrored_bounds(self.registry.snapshot(), name))
+            self.rebuild_event.set()
+        elif effect is Effect.ALLOCATOR:
             self.rebuild_event.set()
 
 

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 from service.assist import GUARD_PARAMS, PARAM_IDS, AssistGains, AssistMode, GuardConfig
+from service.params.effect import Effect
 from service.params.registry import ParamSpec
 
 __all__ = ["GAIN_IDS", "GUARD_IDS", "MODE_PARAM", "assist_param_specs", "is_assist_param"]
@@ -65,15 +66,16 @@ def assist_param_specs() -> list[ParamSpec]:
     threshold of :class:`GuardConfig` (its declared range)."""
     specs = [ParamSpec(MODE_PARAM, int(AssistMode.MANUAL), 0, 19,
                        "Pilot assist mode (ArduSub's numbers): 19 manual, 0 stabilize, "
-                       "2 depth hold", choices={int(m): m.label.lower() for m in AssistMode})]
+                       "2 depth hold", choices={int(m): m.label.lower() for m in AssistMode},
+                       effect=Effect.ASSIST)]
     for param_id, value in AssistGains().params().items():
         specs.append(ParamSpec(param_id, value, 0.0, max(10.0 * value, 1.0),
-                               gain_meaning(param_id)))
+                               gain_meaning(param_id), effect=Effect.ASSIST))
     defaults = GuardConfig().params()
     for guard in GUARD_PARAMS.values():
         specs.append(ParamSpec(guard.param_id, defaults[guard.param_id], guard.min_value,
                                guard.max_value, guard.description, integer=guard.integer,
-                               choices=guard.choices))
+                               choices=guard.choices, effect=Effect.ASSIST))
     return specs
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import enum
 
+from service.params.effect import Effect
 from service.params.registry import ParamSpec
 
 __all__ = ["FS_ACTION", "FailsafeAction", "failsafe_action_spec"]
@@ -37,4 +38,4 @@ def failsafe_action_spec(action: FailsafeAction) -> ParamSpec:
     """FS_ACTION, defaulting to ``action`` (the config's ``failsafe.action``)."""
     return ParamSpec(FS_ACTION, action.code, 0, 1,
                      "Failsafe action: 0 neutral, 1 hold depth (neutral without a depth source)",
-                     choices={a.code: a.value for a in FailsafeAction})
+                     choices={a.code: a.value for a in FailsafeAction}, effect=Effect.FAILSAFE)

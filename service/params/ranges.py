@@ -12,6 +12,7 @@ from types import MappingProxyType
 from typing import TYPE_CHECKING
 
 from service.errors import ConfigError
+from service.params.effect import Effect
 from service.params.registry import ParamSpec
 
 if TYPE_CHECKING:
@@ -38,13 +39,13 @@ PARAM_RANGES: Mapping[str, tuple[float, float]] = MappingProxyType({
 
 
 def seeded(name: str, config: ServiceConfig, key: str, value: float, text: str,
-           integer: bool = False) -> ParamSpec:
+           effect: Effect, integer: bool = False) -> ParamSpec:
     """The parameter `name` seeded by the config key `key` (its value `value`), refused with a
-    `ConfigError` outside `PARAM_RANGES`."""
+    `ConfigError` outside `PARAM_RANGES`; a change of it touches `effect`."""
     # service.config.daemon_config refuses these keys outside PARAM_RANGES; a config built in
     # code is held to the same rule here instead of being clamped
     low, high = PARAM_RANGES[name]
     if not low <= value <= high:
         raise ConfigError(config.source, key, value,
                           f"must be in [{low:g}, {high:g}] (the range of parameter {name})")
-    return ParamSpec(name, value, low, high, text, integer=integer)
+    return ParamSpec(name, value, low, high, text, integer=integer, effect=effect)

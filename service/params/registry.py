@@ -34,6 +34,7 @@ from types import MappingProxyType
 
 from service.atomic_file import remove_stale_temps, write_atomic
 from service.errors import ConfigError
+from service.params.effect import Effect
 from service.params.file import BackgroundSaver, read_param_file
 
 __all__ = [
@@ -72,7 +73,9 @@ class ParamSpec:
     ``name``: at most 16 printable ASCII characters without spaces, not starting with ``_``
     (reserved for request metadata on MQTT). ``default`` lies in ``[min_value, max_value]``.
     ``integer``: only whole numbers are accepted. ``choices``: an enumeration, value -> label;
-    implies ``integer`` and restricts the accepted values to its keys.
+    implies ``integer`` and restricts the accepted values to its keys. ``effect``: what a change
+    touches in the daemon (`service.params.effect.Effect`), declared with the parameter; None
+    for a registry nothing acts on (the daemon's parameters all declare one).
     """
 
     name: str
@@ -82,6 +85,7 @@ class ParamSpec:
     description: str
     integer: bool = False
     choices: Mapping[int, str] | None = field(default=None, hash=False)
+    effect: Effect | None = field(default=None, kw_only=True)
 
     def __post_init__(self) -> None:
         name = self.name

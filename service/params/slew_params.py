@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
+from service.params.effect import Effect
 from service.params.registry import ParamSpec
 from service.pilot.shaping import SlewLimiter
 
@@ -17,7 +18,8 @@ SLEW_RATE_MAX_PER_S = 50.0
 def slew_param_specs() -> list[ParamSpec]:
     """One per DOF, default 0 (off)."""
     return [ParamSpec(name, 0.0, 0.0, SLEW_RATE_MAX_PER_S,
-                      f"Slew limit of the {dof} demand (0 off), full sticks/s")
+                      f"Slew limit of the {dof} demand (0 off), full sticks/s",
+                      effect=Effect.SHAPING)
             for name, dof in zip(SLEW_NAMES, "XYZKMN", strict=True)]
 
 

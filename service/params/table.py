@@ -18,19 +18,19 @@ thruster at all.
 
 from __future__ import annotations
 
-import enum
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from allocator import Allocator, DirectionPolicy, Distribution, Feasibility, Vehicle
 from service.errors import ConfigError
-from service.params.assist_params import assist_param_specs, is_assist_param
-from service.params.failsafe_params import FS_ACTION, failsafe_action_spec
+from service.params.assist_params import assist_param_specs
+from service.params.effect import Effect
+from service.params.failsafe_params import failsafe_action_spec
 from service.params.motor_dir import DIRECTIONS, motor_dir_name
 from service.params.ranges import seeded
-from service.params.registry import ParamSpec, Validator
-from service.params.slew_params import SLEW_NAMES, slew_param_specs
+from service.params.registry import ParameterRegistry, ParamSpec, Validator
+from service.params.slew_params import slew_param_specs
 from service.pilot.gain import (
     GAIN_DEFAULT,
     GAIN_MAX,
@@ -87,18 +87,6 @@ _ON_OFF = {0: "off", 1: "on"}
 OUT_MAX_HZ_DEFAULT = 75.0
 
 
-class Effect(enum.Enum):
-    """What a parameter change touches."""
-
-    PILOT = "pilot"  # stick mapping: applied to the PilotMapper at once
-    FAILSAFE = "failsafe"  # failsafe timeout and action: read by the output loop
-    SHAPING = "shaping"  # slew limits: applied to the SlewLimiter at once
-    OUTPUT_RATE = "output_rate"  # output refresh period
-    ALLOCATOR = "allocator"  # needs a new Allocator
-    ASSIST = "assist"  # pilot assist mode and gains: applied to the assists at once
-    BATTERY = "battery"  # battery following: the follower's settings (a rebuild if it moves)
-
-
 def _code_of(table: Mapping[int, object], member: object) -> int:
     return next(code for code, m in table.items() if m is member)
 
@@ -113,6 +101,7 @@ def build_specs(config: ServiceConfig, vehicle: Vehicle) -> list[ParamSpec]:
             2,
             "Stage-1 feasibility: 0 none, 1 garus (octahedron), 2 exact (attainable set)",
             choices={c: f.value for c, f in FEASIBILITY_CODES.items()},
+            effect=Effect.ALLOCATOR,
         ),
         ParamSpec(
             "ALLOC_DIST",
@@ -121,6 +110,7 @@ def build_specs(config: ServiceConfig, vehicle: Vehicle) -> list[ParamSpec]:
             1,
             "Stage-2 distribution: 0 pseudo-inverse, 1 minimum norm inside the bounds",
             choices={c: d.value for c, d in DISTRIBUTION_CODES.items()},
+            effect=Effect.ALLOCATOR,
         ),
         ParamSpec(
             "ALLOC_COUPLE",
@@ -129,6 +119,7 @@ def build_specs(config: ServiceConfig, vehicle: Vehicle) -> list[ParamSpec]:
             1,
             "Later subsystems cancel earlier ones' cross-coupling (roll from sway): 0 off, 1 on",
             choices=_ON_OFF,
+            effect=Effect.ALLOCATOR,
         ),
         ParamSpec(
             "ALLOC_DIR",
@@ -137,25 +128,27 @@ def build_specs(config: ServiceConfig, vehicle: Vehicle) -> list[ParamSpec]:
             1,
             "Saturation: 0 each subsystem its own scale, 1 one scale (the wrench's direction kept)",
             choices={c: p.value for c, p in DIRECTION_CODES.items()},
+            effect=Effect.ALLOCATOR,
         ),
     ]
     for name, dof in zip(SCALE_NAMES, "XYZKMN", strict=True):
         specs.append(ParamSpec(name, 1.0, 0.0, 1.0,
-                               f"Part of the full-stick {dof} demand, fraction"))
+                               f"Part of the full-stick {dof} demand, fraction",
+                               effect=Effect.PILOT))
     specs += slew_param_specs()
     # the table's range is what the allocator can interpolate; the vehicle file's voltage was
     # checked against it when the vehicle was loaded
     v_low, v_high = vehicle.curve_table.voltage_range_v
     specs += [
         seeded("PILOT_DZ", config, "pilot.deadzone", config.pilot.deadzone,
-                "Stick deadzone, fraction"),
+                "Stick deadzone, fraction", Effect.PILOT),
         seeded("PILOT_EXPO", config, "pilot.expo", config.pilot.expo,
-                "Stick expo: 0 linear, 1 cubic"),
+                "Stick expo: 0 linear, 1 cubic", Effect.PILOT),
         seeded("FS_TIMEOUT", config, "failsafe.timeout_s", config.failsafe.timeout_s,
-                "Pilot-input failsafe timeout, s"),
+                "Pilot-input failsafe timeout, s", Effect.FAILSAFE),
         failsafe_action_spec(config.failsafe.action),
         seeded("FS_HOLD_S", config, "failsafe.hold_s", config.failsafe.hold_s,
-                "Failsafe depth hold: neutral after holding this long, s"),
+                "Failsafe depth hold: neutral after holding this long, s", Effect.FAILSAFE),
         *_gain_specs(config),
         ParamSpec(
             "SUPPLY_V",
@@ -163,23 +156,25 @@ def build_specs(config: ServiceConfig, vehicle: Vehicle) -> list[ParamSpec]:
             v_low,
             v_high,
             "Supply voltage for the thruster curve without battery telemetry (BATT_FOLLOW), V",
+            effect=Effect.ALLOCATOR,
         ),
         seeded("OUT_RATE_HZ", config, "output.rate_hz", config.output.rate_hz,
-                "Output refresh rate, Hz"),
+                "Output refresh rate, Hz", Effect.OUTPUT_RATE),
         ParamSpec(
             "OUT_MAX_HZ",
             OUT_MAX_HZ_DEFAULT,
             1.0,
             400.0,
             "Most output frames per second with new input (more waits for the next slot), Hz",
+            effect=Effect.OUTPUT_RATE,
         ),
         ParamSpec("BATT_FOLLOW", 1 if config.battery.follow else 0, 0, 1,
                   "Thruster curve at the autopilot's battery voltage: 0 off (SUPPLY_V), 1 on",
-                  choices=_ON_OFF),
+                  choices=_ON_OFF, effect=Effect.BATTERY),
         seeded("BATT_THRESH", config, "battery.threshold_v", config.battery.threshold_v,
-                "Battery voltage change that rebuilds the allocator, V"),
+                "Battery voltage change that rebuilds the allocator, V", Effect.BATTERY),
         seeded("BATT_STALE", config, "battery.stale_s", config.battery.stale_s,
-                "No battery voltage this long: back to SUPPLY_V, s"),
+                "No battery voltage this long: back to SUPPLY_V, s", Effect.BATTERY),
     ]
     for i, thruster in enumerate(vehicle.thrusters, start=1):
         f_max = float(thruster.f_max_n)
@@ -200,6 +195,7 @@ def build_specs(config: ServiceConfig, vehicle: Vehicle) -> list[ParamSpec]:
                 _THRUST_MIN_N,
                 limit_n,
                 f"Thruster {i} ({thruster.name}) upper thrust bound, N",
+                effect=Effect.ALLOCATOR,
             ),
             ParamSpec(
                 f"THR{i}_FMIN",
@@ -207,6 +203,7 @@ def build_specs(config: ServiceConfig, vehicle: Vehicle) -> list[ParamSpec]:
                 -limit_n,
                 -_THRUST_MIN_N,
                 f"Thruster {i} ({thruster.name}) lower (reverse) thrust bound, N",
+                effect=Effect.ALLOCATOR,
             ),
             ParamSpec(
                 f"THR{i}_ENABLE",
@@ -215,6 +212,7 @@ def build_specs(config: ServiceConfig, vehicle: Vehicle) -> list[ParamSpec]:
                 1,
                 f"Thruster {i} ({thruster.name}) used by the allocation (0 removes it)",
                 choices=_ON_OFF,
+                effect=Effect.ALLOCATOR,
             ),
             ParamSpec(
                 motor_dir_name(i),
@@ -223,6 +221,7 @@ def build_specs(config: ServiceConfig, vehicle: Vehicle) -> list[ParamSpec]:
                 1,
                 f"Thruster {i} ({thruster.name}) direction: 1 normal, -1 reversed (PWM mirrored)",
                 choices=DIRECTIONS,
+                effect=Effect.MOTOR_DIRECTION,
             ),
         ]
     return specs + assist_param_specs()
@@ -231,31 +230,27 @@ def build_specs(config: ServiceConfig, vehicle: Vehicle) -> list[ParamSpec]:
 def _gain_specs(config: ServiceConfig) -> list[ParamSpec]:
     gain = config.pilot.gain
     specs = [seeded(GAIN_DEFAULT, config, "pilot.gain.default", gain.default,
-                     "Pilot gain at start (times the sticks' demand), fraction"),
+                     "Pilot gain at start (times the sticks' demand), fraction", Effect.PILOT),
              seeded(GAIN_MIN, config, "pilot.gain.min", gain.min,
-                     "Lowest pilot gain a gain button reaches, fraction"),
+                     "Lowest pilot gain a gain button reaches, fraction", Effect.PILOT),
              seeded(GAIN_MAX, config, "pilot.gain.max", gain.max,
-                     "Highest pilot gain a gain button reaches, fraction"),
+                     "Highest pilot gain a gain button reaches, fraction", Effect.PILOT),
              seeded(GAIN_STEPS, config, "pilot.gain.steps", gain.steps,
-                     "Pilot gain steps from min to max (1: always the default)", integer=True)]
+                     "Pilot gain steps from min to max (1: always the default)", Effect.PILOT,
+                     integer=True)]
     return specs
 
 
-def effect_of(name: str) -> Effect:
-    """Which part of the daemon a change of `name` touches."""
-    if name in SCALE_NAMES or name in ("PILOT_DZ", "PILOT_EXPO") or name in GAIN_PARAMS:
-        return Effect.PILOT
-    if name in ("FS_TIMEOUT", FS_ACTION, "FS_HOLD_S"):
-        return Effect.FAILSAFE
-    if name in SLEW_NAMES:
-        return Effect.SHAPING
-    if is_assist_param(name):
-        return Effect.ASSIST
-    if name in ("OUT_RATE_HZ", "OUT_MAX_HZ"):
-        return Effect.OUTPUT_RATE
-    if name in BATTERY_PARAMS:
-        return Effect.BATTERY
-    return Effect.ALLOCATOR
+def effect_of(registry: ParameterRegistry, name: str) -> Effect:
+    """Which part of the daemon a change of `name` touches: the effect its declaration carries.
+
+    Raises KeyError for a name that is not a parameter of `registry`, or one declared without
+    an effect (nothing in the daemon would act on its change).
+    """
+    effect = registry.spec(name).effect  # KeyError: not a parameter
+    if effect is None:
+        raise KeyError(f"{name}: declared without an effect")
+    return effect
 
 
 def apply_pilot(mapper: PilotMapper, values: Mapping[str, float]) -> None:

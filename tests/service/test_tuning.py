@@ -11,7 +11,8 @@ import pytest
 from allocator import DirectionPolicy, Distribution, Feasibility, load_vehicle
 from service.assist import GUARD_PARAMS, PARAM_IDS
 from service.config.daemon_config import load_service_config
-from service.params.registry import ParameterRegistry
+from service.daemon.control import ThrustControl
+from service.params.registry import ParameterRegistry, ParamSpec
 from service.params.table import (
     Effect,
     allocator_spec,
@@ -114,12 +115,48 @@ def test_validator_keeps_a_thruster_per_subsystem(registry: ParameterRegistry) -
     assert not result.ok and "vertical" in (result.reason or "")
 
 
-def test_effects() -> None:
-    assert effect_of("SCALE_Z") is Effect.PILOT
-    assert effect_of("FS_TIMEOUT") is Effect.FAILSAFE
-    assert effect_of("OUT_RATE_HZ") is Effect.OUTPUT_RATE
-    assert effect_of("OUT_MAX_HZ") is Effect.OUTPUT_RATE
-    assert effect_of("THR3_FMAX") is Effect.ALLOCATOR
+def test_effects(registry: ParameterRegistry) -> None:
+    assert effect_of(registry, "SCALE_Z") is Effect.PILOT
+    assert effect_of(registry, "FS_TIMEOUT") is Effect.FAILSAFE
+    assert effect_of(registry, "OUT_RATE_HZ") is Effect.OUTPUT_RATE
+    assert effect_of(registry, "OUT_MAX_HZ") is Effect.OUTPUT_RATE
+    assert effect_of(registry, "THR3_FMAX") is Effect.ALLOCATOR
+    assert effect_of(registry, "MOT1_DIR") is Effect.MOTOR_DIRECTION
+    assert effect_of(registry, "AS_MODE") is Effect.ASSIST
+    assert effect_of(registry, "BATT_FOLLOW") is Effect.BATTERY
+    assert effect_of(registry, "SLEW_X") is Effect.SHAPING
+
+
+def test_every_declared_parameter_carries_its_effect(registry: ParameterRegistry) -> None:
+    specs = [registry.spec(name) for name in registry.names()]
+    assert all(isinstance(spec.effect, Effect) for spec in specs), [
+        spec.name for spec in specs if spec.effect is None]
+    assert {effect_of(registry, spec.name) for spec in specs} == set(Effect)  # each one in use
+
+
+def test_an_unknown_parameter_has_no_effect(registry: ParameterRegistry) -> None:
+    with pytest.raises(KeyError):
+        effect_of(registry, "MOT9_DIR")  # a seventh thruster the vehicle does not have
+    with pytest.raises(KeyError):
+        effect_of(registry, "NOT_A_PARAM")
+    bare = ParameterRegistry([ParamSpec("UNDECLARED", 0.0, 0.0, 1.0, "no effect")], None)
+    with pytest.raises(KeyError, match="declared without an effect"):
+        effect_of(bare, "UNDECLARED")
+
+
+def test_motor_direction_mirrors_the_bounds_and_rebuilds(registry: ParameterRegistry) -> None:
+    config = load_service_config(REPO / "config" / "daemon.yaml")
+    control = ThrustControl(config, load_vehicle(config.vehicle_path), registry)
+    control.rebuild_event.clear()
+    before = registry.snapshot()
+    assert registry.set("MOT1_DIR", -1).ok
+    assert control.rebuild_event.is_set()
+    assert registry.get("THR1_FMAX") == -before["THR1_FMIN"]
+    assert registry.get("THR1_FMIN") == -before["THR1_FMAX"]
+    assert registry.get("THR2_FMAX") == before["THR2_FMAX"]  # only thruster 1's
+    control.rebuild_event.clear()
+    assert registry.set("THR2_FMAX", 20.0).ok  # an allocator parameter: a rebuild, no mirror
+    assert control.rebuild_event.is_set() and registry.get("THR2_FMIN") == before["THR2_FMIN"]
 
 
 def test_spec_round_trip_and_rebuild(registry: ParameterRegistry) -> None:
@@ -136,7 +173,7 @@ def test_spec_round_trip_and_rebuild(registry: ParameterRegistry) -> None:
 
 def test_alloc_dir_selects_the_direction_policy_and_rebuilds(registry: ParameterRegistry) -> None:
     vehicle = load_vehicle(REPO / "config" / "bluerov2.yaml")
-    assert effect_of("ALLOC_DIR") is Effect.ALLOCATOR
+    assert effect_of(registry, "ALLOC_DIR") is Effect.ALLOCATOR
     assert not registry.set("ALLOC_DIR", 2).ok and not registry.set("ALLOC_DIR", 0.5).ok
     whole = allocator_spec(registry.snapshot(), 6)
     assert whole.direction_policy is DirectionPolicy.WHOLE_WRENCH
