@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import asyncio
 import itertools
+from collections import deque
 from collections.abc import Callable
 from typing import Any
 
@@ -103,6 +104,9 @@ class MemoryNetwork:
         self.dropped = 0  # sent to a port nobody bound
         self._bound: dict[int, MemorySocket] = {}
         self._free = itertools.count(_FIRST_FREE_PORT)
+        # in flight, in the order sent: a constant latency keeps it sorted by arrival (timers of
+        # one deadline would run in any order; a datagram never overtakes an earlier one)
+        self._in_flight: deque[tuple[float, MemorySocket, bytes, tuple[str, int]]] = deque()
 
     def open(self, host: str, port: int, *, connect: bool,
              sink: Callable[[bytes, Any, float], None],
@@ -148,9 +152,18 @@ class MemoryNetwork:
         loop = self._loop
         assert loop is not None, "a socket is open, so the loop is known"
         if self.latency_s > 0.0:
-            loop.call_later(self.latency_s, self._arrive, receiver, data, source)
+            arrival_s = loop.time() + self.latency_s
+            self._in_flight.append((arrival_s, receiver, data, source))
+            loop.call_at(arrival_s, self._land)
         else:
             loop.call_soon(self._arrive, receiver, data, source)
+
+    def _land(self) -> None:
+        assert self._loop is not None
+        now_s = self._loop.time()
+        while self._in_flight and self._in_flight[0][0] <= now_s:
+            _, receiver, data, source = self._in_flight.popleft()
+            self._arrive(receiver, data, source)
 
     def _arrive(self, receiver: MemorySocket, data: bytes, source: tuple[str, int]) -> None:
         self.delivered += 1

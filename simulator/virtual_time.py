@@ -16,7 +16,9 @@ an idle one. A thread that posts back with ``call_soon_threadsafe`` still wakes 
 from __future__ import annotations
 
 import asyncio
+import contextvars
 import selectors
+import time
 from collections.abc import Callable
 from concurrent.futures import Executor
 from typing import TypeVar, TypeVarTuple, Unpack
@@ -25,6 +27,8 @@ __all__ = ["VirtualTimeLoop"]
 
 _T = TypeVar("_T")
 _Ts = TypeVarTuple("_Ts")
+# asyncio's clock resolution (BaseEventLoop: that of the monotonic clock)
+_RESOLUTION_S = time.get_clock_info("monotonic").resolution
 _START_S = 1000.0  # away from zero: "never happened" is 0.0 in several components
 
 
@@ -58,6 +62,20 @@ class VirtualTimeLoop(asyncio.SelectorEventLoop):
     def time(self) -> float:
         """The simulated time, s."""
         return self._now_s
+
+    def call_later(self, delay: float, callback: Callable[[Unpack[_Ts]], object],
+                   *args: *_Ts, context: contextvars.Context | None = None
+                   ) -> asyncio.TimerHandle:
+        """As asyncio's, except that a positive delay is at least the clock's resolution.
+
+        asyncio runs a timer due within its clock resolution (1 ns) at once. On a real clock
+        time passes meanwhile; here it would not, and a wait that recomputes what is left of a
+        deadline (a few units in the last place) would never see the clock reach it. A delay of
+        at least the resolution is one the loop waits for: the clock moves on by it.
+        """
+        if 0.0 < delay < _RESOLUTION_S:
+            delay = _RESOLUTION_S
+        return super().call_later(delay, callback, *args, context=context)
 
     def advance(self, dt_s: float) -> None:
         """Move the clock on by ``dt_s`` (the loop does this itself when it would wait)."""
