@@ -22,7 +22,10 @@ from simulator.dynamics import rotation_matrix
 from tests.support.procs import MavPeer
 
 ARM_DISARM = 400  # MAV_CMD_COMPONENT_ARM_DISARM
+SET_MODE = 176  # MAV_CMD_DO_SET_MODE
 DAEMON_COMPONENT = 191
+STABILIZE, DEPTH_HOLD, MANUAL = 0, 2, 19  # the daemon's assist modes (ArduSub's numbers)
+NEUTRAL = (0, 0, 500, 0)  # sticks centred
 
 
 @dataclass(frozen=True)
@@ -137,6 +140,27 @@ def fly(gcs: MavPeer, n_thrusters: int, sticks: tuple[int, int, int, int], sim_s
             return flight
     raise AssertionError(f"flew {len(flight.states)} periods only in {timeout_s} s "
                          f"(TIMESYNC {'answered' if after_us is not None else 'unanswered'})")
+
+
+def set_mode(gcs: MavPeer, mode: int) -> tuple[int, list[str]]:
+    """MAV_CMD_DO_SET_MODE to the daemon: the COMMAND_ACK result and the STATUSTEXTs that came
+    with it."""
+    gcs.send(gcs.mav.command_long_encode(1, DAEMON_COMPONENT, SET_MODE, 0, 1.0, float(mode),
+                                         0, 0, 0, 0, 0))
+    ack = gcs.recv("COMMAND_ACK", 1.0, lambda m: m.command == SET_MODE)
+    assert ack is not None, "no COMMAND_ACK for DO_SET_MODE"
+    texts = []
+    deadline = gcs.now() + 0.6
+    while gcs.now() < deadline:
+        msg = gcs.recv("STATUSTEXT", 0.1)
+        if msg is not None:
+            texts.append(msg.text if isinstance(msg.text, str) else msg.text.decode())
+    return int(ack.result), texts
+
+
+def depths(flight: Flight) -> np.ndarray:
+    """The simulator's true depth of each state of a flight (m, down)."""
+    return np.array([s.eta[2] for s in flight.states])
 
 
 def arm(gcs: MavPeer, armed: bool = True) -> None:

@@ -20,39 +20,28 @@ import math
 import numpy as np
 
 from allocator import Vehicle
-from tests.e2e.e2e_helpers import DAEMON_COMPONENT, Flight, Tracker, arm, fly
+from tests.e2e.e2e_helpers import (
+    DAEMON_COMPONENT,
+    DEPTH_HOLD,
+    MANUAL,
+    NEUTRAL,
+    Flight,
+    Tracker,
+    arm,
+    depths,
+    fly,
+    set_mode,
+)
 from tests.support.procs import MavPeer
 from tests.support.simstack import SimStack
 
-SET_MODE = 176  # MAV_CMD_DO_SET_MODE
-DEPTH_HOLD, MANUAL = 2, 19
-NEUTRAL = (0, 0, 500, 0)
 Z_ONLY = 0b0000_1101_1111_1011  # POSITION_TARGET_TYPEMASK: every field ignored but z
-
-
-def _set_mode(gcs: MavPeer, mode: int) -> tuple[int, list[str]]:
-    """The COMMAND_ACK result and the STATUSTEXTs that came with it."""
-    gcs.send(gcs.mav.command_long_encode(1, DAEMON_COMPONENT, SET_MODE, 0, 1.0, float(mode),
-                                         0, 0, 0, 0, 0))
-    ack = gcs.recv("COMMAND_ACK", 1.0, lambda m: m.command == SET_MODE)
-    assert ack is not None, "no COMMAND_ACK for DO_SET_MODE"
-    texts = []
-    deadline = gcs.now() + 0.6
-    while gcs.now() < deadline:
-        msg = gcs.recv("STATUSTEXT", 0.1)
-        if msg is not None:
-            texts.append(msg.text if isinstance(msg.text, str) else msg.text.decode())
-    return int(ack.result), texts
-
-
-def _depths(flight: object) -> np.ndarray:
-    return np.array([s.eta[2] for s in flight.states])  # type: ignore[attr-defined]
 
 
 def _step_response(flight: object, target_m: float) -> tuple[float, float, float]:
     """A depth step's overshoot past `target_m`, the time after which it stays within 2 cm and
     the mean error from 5 s on (m, s, m), on the simulator's true depth."""
-    depth = _depths(flight)
+    depth = depths(flight)
     states = flight.states  # type: ignore[attr-defined]
     t_s = np.array([s.t_s for s in states]) - states[0].t_s
     steady = float(np.abs(depth[t_s >= 5.0] - target_m).mean())
@@ -72,10 +61,10 @@ def test_depth_hold_end_to_end(start_sim_stack, gcs_for, sim_peer_for, vehicle: 
     hb = gcs.recv("HEARTBEAT", 2.0, lambda m: m.get_srcComponent() == DAEMON_COMPONENT)
     assert hb is not None and hb.custom_mode == MANUAL
 
-    result, texts = _set_mode(gcs, 7)  # CIRCLE: not ours
+    result, texts = set_mode(gcs, 7)  # CIRCLE: not ours
     assert result == 2  # DENIED
     for _ in range(20):  # the depth stream arrives once the daemon has asked for it
-        result, texts = _set_mode(gcs, DEPTH_HOLD)
+        result, texts = set_mode(gcs, DEPTH_HOLD)
         if result == 0:
             break
     assert result == 0, texts
@@ -88,17 +77,17 @@ def test_depth_hold_end_to_end(start_sim_stack, gcs_for, sim_peer_for, vehicle: 
     fly(gcs, n, NEUTRAL, 3.0)
     target = stack.status()["assist"]["depth_target_m"]
     assert target is not None
-    hold = _depths(fly(gcs, n, NEUTRAL, 2.0))
+    hold = depths(fly(gcs, n, NEUTRAL, 2.0))
     print(f"hold: target {target:.3f} m, error {np.abs(hold - target).max() * 100:.1f} cm")
     assert np.abs(hold - target).max() <= 0.02
 
     # Full forward: depth within ±4 cm (the loops' margins cost the last centimetre, §2 of
     # docs/assist.md).
-    fwd = _depths(fly(gcs, n, (1000, 0, 500, 0), 5.0))
+    fwd = depths(fly(gcs, n, (1000, 0, 500, 0), 5.0))
     err_fwd = np.abs(fwd - target).max()
     # Full forward + full yaw (the horizontals saturated): within 5 cm, the verticals keep
     # their authority under the default whole-wrench policy.
-    sat = _depths(fly(gcs, n, (1000, 0, 500, 1000), 5.0))
+    sat = depths(fly(gcs, n, (1000, 0, 500, 1000), 5.0))
     err_sat = np.abs(sat - target).max()
     print(f"full forward: {err_fwd * 100:.1f} cm; full forward + full yaw: {err_sat * 100:.1f} cm")
     assert err_fwd <= 0.04
@@ -110,7 +99,7 @@ def test_depth_hold_end_to_end(start_sim_stack, gcs_for, sim_peer_for, vehicle: 
     tug = fly(gcs, n, NEUTRAL, 7.0)
     sim.send(sim.mav.debug_vect_encode(b"EXT_F", 0, 0.0, 0.0, 0.0))
     t = np.array([s.t_s for s in tug.states]) - tug.states[0].t_s
-    d = _depths(tug) - target
+    d = depths(tug) - target
     outside = t[np.abs(d) > 0.02]
     back_s = float(outside.max()) if outside.size else 0.0
     print(f"20 N tug: peak {np.abs(d).max() * 100:.1f} cm, back within 2 cm after {back_s:.2f} s")
@@ -118,7 +107,7 @@ def test_depth_hold_end_to_end(start_sim_stack, gcs_for, sim_peer_for, vehicle: 
     assert back_s <= 5.0
 
     # Descend on the throttle, release: the depth reached is held (0.5 m step on the stick).
-    start = _depths(fly(gcs, n, NEUTRAL, 0.5))[-1]
+    start = depths(fly(gcs, n, NEUTRAL, 0.5))[-1]
     fly(gcs, n, (0, 0, 0, 0), 1.0)  # full down: 1 m/s once the rate is up
     step = fly(gcs, n, NEUTRAL, 6.0)
     target2 = stack.status()["assist"]["depth_target_m"]
@@ -130,11 +119,11 @@ def test_depth_hold_end_to_end(start_sim_stack, gcs_for, sim_peer_for, vehicle: 
 
     # A commanded 0.5 m step (SET_POSITION_TARGET_GLOBAL_INT, as ArduSub takes in ALT_HOLD),
     # measured on the simulator's true depth.
-    start = _depths(fly(gcs, n, NEUTRAL, 0.5))[-1]
+    start = depths(fly(gcs, n, NEUTRAL, 0.5))[-1]
     goal = float(target2) + 0.5
     _depth_target(gcs, goal)
     cmd = fly(gcs, n, NEUTRAL, 6.0)
-    d3 = _depths(cmd)
+    d3 = depths(cmd)
     over, settle_s, steady = _step_response(cmd, goal)
     print(f"commanded step {goal - start:.2f} m: overshoot {over * 100:.1f} cm, settled within "
           f"2 cm after {settle_s:.2f} s, steady error {steady * 100:.1f} cm")
@@ -142,7 +131,7 @@ def test_depth_hold_end_to_end(start_sim_stack, gcs_for, sim_peer_for, vehicle: 
     assert over <= 0.10 and settle_s <= 5.0 and steady <= 0.02
     assert stack.status()["assist"]["position_targets"]["accepted"] == 1
 
-    result, _ = _set_mode(gcs, MANUAL)
+    result, _ = set_mode(gcs, MANUAL)
     assert result == 0
 
 
@@ -195,7 +184,7 @@ def test_stabilize_keeps_level_and_heading(start_sim_stack, gcs_for, vehicle: Ve
     roll_manual = max(abs(s.eta[3]) for s in manual.window(2.0))
     fly(gcs, n, NEUTRAL, 3.0)
     for _ in range(20):
-        result, texts = _set_mode(gcs, 0)  # STABILIZE
+        result, texts = set_mode(gcs, 0)  # STABILIZE
         if result == 0:
             break
     assert result == 0, texts
@@ -215,15 +204,15 @@ def test_stabilize_keeps_level_and_heading(start_sim_stack, gcs_for, vehicle: Ve
     fly(gcs, n, NEUTRAL, 3.0)
     rate, past = _yaw_and_release(gcs, n, math.radians(90.0), 5.0)
     # A depth target outside DEPTH HOLD is refused and moves nothing.
-    depth0 = _depths(fly(gcs, n, NEUTRAL, 0.5))[-1]
+    depth0 = depths(fly(gcs, n, NEUTRAL, 0.5))[-1]
     _depth_target(gcs, depth0 + 0.5)
     # (taken, it would have the vehicle 0.4 m deeper within these 2 s)
-    kept = np.abs(_depths(fly(gcs, n, NEUTRAL, 2.0)) - depth0).max()
+    kept = np.abs(depths(fly(gcs, n, NEUTRAL, 2.0)) - depth0).max()
     assert stack.status()["assist"]["position_targets"]["wrong_mode"] == 1
 
     # MANUAL: the same surge and sway turn it (the hull's Munk moment in diagonal motion); a
     # yaw stick giving about the same rate, released, lets it coast on.
-    result, _ = _set_mode(gcs, MANUAL)
+    result, _ = set_mode(gcs, MANUAL)
     assert result == 0
     psi_m = _headings(fly(gcs, n, NEUTRAL, 3.0))[-1]
     drift_m = np.degrees(np.abs(_headings(fly(gcs, n, (1000, 1000, 500, 0), 5.0)) - psi_m).max())
