@@ -1,4 +1,6 @@
-"""Failsafe, arming, input filtering, garbage, forwarding and shutdown of the real daemon."""
+"""Arming, input filtering, garbage, forwarding and shutdown of the real daemon process.
+
+The failsafe's timing runs on simulated time in tests/service/test_daemon_failsafe.py."""
 
 from __future__ import annotations
 
@@ -17,34 +19,6 @@ def _thrusting(m: Any) -> bool:
 
 def _neutral(m: Any) -> bool:
     return all(getattr(m, f"chan{i}_raw") == 1500 for i in range(1, 7))
-
-
-def test_failsafe_neutral_then_resume(start: Any, gcs_for: Any, autopilot: Any) -> None:
-    timeout_s, rate_hz = 0.5, 50.0
-    daemon = start({**ARMED, "failsafe": {"timeout_s": timeout_s}, "output": {"rate_hz": rate_hz}})
-    gcs = gcs_for(daemon)
-    for _ in range(10):
-        manual_control(gcs, x=600)
-        time.sleep(0.05)
-    assert autopilot.recv("RC_CHANNELS_OVERRIDE", 2.0, _thrusting) is not None
-    last_input = time.monotonic()
-    autopilot.drain()
-    neutral = autopilot.recv("RC_CHANNELS_OVERRIDE", 5.0, _neutral)
-    elapsed = time.monotonic() - last_input
-    assert neutral is not None
-    # timeout + two output periods; the slack covers this process's own polling and scheduling
-    assert elapsed < timeout_s + 2 / rate_hz + 0.25
-    assert elapsed > timeout_s * 0.8  # and not before the timeout
-    text = gcs.recv("STATUSTEXT", 3.0, lambda m: "lost" in m.text)
-    assert text is not None
-    # it stays neutral while no input comes
-    later = autopilot.collect(0.3, "RC_CHANNELS_OVERRIDE")
-    assert later and all(_neutral(m) for m in later)
-    status = daemon.wait_status(lambda s: s["failsafe"] and s["daemon"]["failsafe_events"] == 1)
-    assert status["command"]["pwm_us"] == [1500] * 6
-    # thrust resumes with the next input
-    manual_control(gcs, x=600)
-    assert autopilot.recv("RC_CHANNELS_OVERRIDE", 2.0, _thrusting) is not None
 
 
 def test_arm_disarm_commands(start: Any, gcs_for: Any, autopilot: Any) -> None:

@@ -10,6 +10,10 @@ test reads the daemon's output exactly as from a plain `MavPeer`.
 
 It checks nothing about thruster commands: the simulator's ArduSub flavour does that in the
 end-to-end tests. `SCRIPT_SETUP` and `PASSTHROUGH_SETUP` are the documented set-ups.
+
+What ArduSub answers is `ArduSubBehaviour`, a mixin of a `MavPeer`: `FakeArduSub` runs it on a
+thread over UDP, `tests.support.sim_daemon.SimArduSub` on a simulated-time loop over the memory
+network. `sensor_messages` is what `SensorFeed` sends (and the loop's feed too).
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ import queue
 import socket
 import threading
 import time
+from collections.abc import Callable
 from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink2
@@ -27,8 +32,8 @@ from pymavlink.dialects.v20 import common as mavlink2
 from service.autopilot.script import SCRIPT_VERSION
 from tests.support.procs import MavPeer
 
-__all__ = ["PASSTHROUGH_SETUP", "SCRIPT_SETUP", "SERVO_SETUP", "FakeArduSub", "SensorFeed",
-           "script_version"]
+__all__ = ["PASSTHROUGH_SETUP", "SCRIPT_SETUP", "SERVO_SETUP", "ArduSubBehaviour", "FakeArduSub",
+           "SensorFeed", "script_version", "sensor_messages"]
 
 
 def script_version() -> float:
@@ -60,13 +65,18 @@ _FOR_COMPONENT = frozenset({
 })
 
 
-class FakeArduSub(MavPeer):
-    """ArduSub's parameter, arming and heartbeat behaviour on a background thread."""
+class ArduSubBehaviour:
+    """ArduSub's side of the preflight, for a `MavPeer` (mix in first): parameters, arming and
+    the heartbeat message. `_answer(msg)` answers one received message as ArduSub would; the
+    peer's transport calls it for every message while `alive`."""
 
-    def __init__(self, params: dict[str, float] | None = None, *, heartbeat_s: float = 0.5,
-                 arm_result: int = mavlink2.MAV_RESULT_ACCEPTED,
-                 remote: tuple[str, int] | None = None) -> None:
-        super().__init__(system=1, component=1, remote=remote)
+    # provided by the MavPeer this is mixed into
+    remote: tuple[str, int] | None
+    last_sender: tuple[str, int] | None
+    send: Callable[[Any], bytes]
+
+    def _init_ardusub(self, params: dict[str, float] | None, heartbeat_s: float,
+                      arm_result: int) -> None:
         self.params: dict[str, float] = dict(SCRIPT_SETUP if params is None else params)
         self.heartbeat_s = heartbeat_s
         self.arm_result = arm_result
@@ -76,32 +86,13 @@ class FakeArduSub(MavPeer):
         self.reads: list[str] = []  # names asked for, in order
         self.sent = 0  # frames it sent
         self.arm_commands: list[float] = []
-        self._queue: queue.Queue[Any] = queue.Queue()
-        self._lock = threading.Lock()
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._serve, name="fake-ardusub", daemon=True)
-        self._thread.start()
 
-    def use_signing(self, key: bytes, link_id: int = 1) -> None:
-        """Sign what it sends with `key` (an autopilot on a signed link)."""
-        with self._lock:
-            self.mav.signing.secret_key = key
-            self.mav.signing.link_id = link_id
-            self.mav.signing.sign_outgoing = True
-            self.mav.signing.timestamp = int((time.time() - 1420070400) * 100_000)
-
-    def close(self) -> None:
-        """Stop the thread, close the socket."""
-        self._stop.set()
-        self._thread.join(2.0)
-        super().close()
-
-    def send(self, msg: Any) -> bytes:
-        """Encode and send (thread-safe: the server thread sends too)."""
-        with self._lock:
-            frame = super().send(msg)
-            self.sent += 1
-            return frame
+    def heartbeat_message(self) -> Any:
+        """ArduSub's HEARTBEAT now (MAV_TYPE_SUBMARINE, the armed bit as `armed`)."""
+        base = mavlink2.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0
+        return mavlink2.MAVLink_heartbeat_message(
+            mavlink2.MAV_TYPE_SUBMARINE, self.autopilot_type,
+            base | mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 19, 4, 3)
 
     def set_param(self, name: str, value: float) -> None:
         """Change a parameter as the ground station would; announced with a PARAM_VALUE."""
@@ -114,42 +105,6 @@ class FakeArduSub(MavPeer):
         self.send(mavlink2.MAVLink_param_value_message(
             name.encode(), float(self.params[name]), mavlink2.MAV_PARAM_TYPE_REAL32,
             len(names), names.index(name)))
-
-    def _read(self, timeout_s: float) -> list[Any]:
-        try:
-            return [self._queue.get(timeout=max(timeout_s, 0.001))]
-        except queue.Empty:
-            return []
-
-    def _serve(self) -> None:
-        next_beat = 0.0
-        sock: socket.socket | None = None
-        while not self._stop.is_set():
-            if self.sock is not sock:  # a test may give it a fresh socket (rebinding)
-                sock = self.sock
-                sock.settimeout(0.02)
-            now = time.monotonic()
-            if self.alive and (self.remote or self.last_sender) and now >= next_beat:
-                next_beat = now + self.heartbeat_s
-                base = mavlink2.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0
-                with contextlib.suppress(OSError):  # closed by the test: the autopilot is gone
-                    self.send(mavlink2.MAVLink_heartbeat_message(
-                        mavlink2.MAV_TYPE_SUBMARINE, self.autopilot_type,
-                        base | mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 19, 4, 3))
-            try:
-                data, addr = sock.recvfrom(65535)
-            except (TimeoutError, BlockingIOError):
-                continue
-            except OSError:  # closed: wait for a new socket or the end
-                self._stop.wait(0.02)
-                continue
-            self.last_sender = addr
-            for msg in self._parser.parse_buffer(data) or []:
-                if isinstance(msg, mavlink2.MAVLink_bad_data):
-                    continue
-                if self.alive:
-                    self._answer(msg)
-                self._queue.put(msg)
 
     def _answer(self, msg: Any) -> None:
         mtype = msg.get_type()
@@ -175,6 +130,94 @@ class FakeArduSub(MavPeer):
                     msg.get_srcComponent()))
 
 
+class FakeArduSub(ArduSubBehaviour, MavPeer):
+    """ArduSub's parameter, arming and heartbeat behaviour on a background thread."""
+
+    def __init__(self, params: dict[str, float] | None = None, *, heartbeat_s: float = 0.5,
+                 arm_result: int = mavlink2.MAV_RESULT_ACCEPTED,
+                 remote: tuple[str, int] | None = None) -> None:
+        MavPeer.__init__(self, system=1, component=1, remote=remote)
+        self._init_ardusub(params, heartbeat_s, arm_result)
+        self._queue: queue.Queue[Any] = queue.Queue()
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._serve, name="fake-ardusub", daemon=True)
+        self._thread.start()
+
+    def use_signing(self, key: bytes, link_id: int = 1) -> None:
+        """Sign what it sends with `key` (an autopilot on a signed link)."""
+        with self._lock:
+            self.mav.signing.secret_key = key
+            self.mav.signing.link_id = link_id
+            self.mav.signing.sign_outgoing = True
+            self.mav.signing.timestamp = int((time.time() - 1420070400) * 100_000)
+
+    def close(self) -> None:
+        """Stop the thread, close the socket."""
+        self._stop.set()
+        self._thread.join(2.0)
+        super().close()
+
+    def send(self, msg: Any) -> bytes:
+        """Encode and send (thread-safe: the server thread sends too)."""
+        with self._lock:
+            frame = MavPeer.send(self, msg)
+            self.sent += 1
+            return frame
+
+    def _read(self, timeout_s: float) -> list[Any]:
+        try:
+            return [self._queue.get(timeout=max(timeout_s, 0.001))]
+        except queue.Empty:
+            return []
+
+    def _serve(self) -> None:
+        next_beat = 0.0
+        sock: socket.socket | None = None
+        while not self._stop.is_set():
+            if self.sock is not sock:  # a test may give it a fresh socket (rebinding)
+                sock = self.sock
+                sock.settimeout(0.02)
+            now = time.monotonic()
+            if self.alive and (self.remote or self.last_sender) and now >= next_beat:
+                next_beat = now + self.heartbeat_s
+                with contextlib.suppress(OSError):  # closed by the test: the autopilot is gone
+                    self.send(self.heartbeat_message())
+            try:
+                data, addr = sock.recvfrom(65535)
+            except (TimeoutError, BlockingIOError):
+                continue
+            except OSError:  # closed: wait for a new socket or the end
+                self._stop.wait(0.02)
+                continue
+            self.last_sender = addr
+            for msg in self._parser.parse_buffer(data) or []:
+                if isinstance(msg, mavlink2.MAVLink_bad_data):
+                    continue
+                if self.alive:
+                    self._answer(msg)
+                self._queue.put(msg)
+
+
+SENSOR_PERIOD_S = 0.04  # 25 Hz
+_DEPTH_M = 2.0
+
+
+def sensor_messages(t_s: float, *, depth_on: bool = True, roll_rocking_rad: float = 0.0,
+                    roll_rocking_hz: float = 3.0) -> list[Any]:
+    """What the autopilot's sensors say `t_s` after they started: ATTITUDE (the roll swinging
+    `roll_rocking_rad` either side at `roll_rocking_hz`, yaw 0.5 rad) and, `depth_on`,
+    SCALED_PRESSURE2 at 2 m deep."""
+    ms = round(t_s * 1000)
+    w = 2.0 * math.pi * roll_rocking_hz
+    roll, p = (roll_rocking_rad * math.sin(w * t_s), roll_rocking_rad * w * math.cos(w * t_s))
+    out: list[Any] = [mavlink2.MAVLink_attitude_message(ms, roll, 0.0, 0.5, p, 0, 0)]
+    if depth_on:
+        out.append(mavlink2.MAVLink_scaled_pressure2_message(
+            ms, 1013.25 + 1000 * 9.81 * _DEPTH_M / 100.0, 0.0, 1500))
+    return out
+
+
 class SensorFeed(threading.Thread):
     """ATTITUDE and SCALED_PRESSURE2 (2 m deep) at 25 Hz from the autopilot, until `stop` is set
     (`depth_on` False: the pressure stops, the attitude goes on); what the assists need.
@@ -190,13 +233,8 @@ class SensorFeed(threading.Thread):
 
     def run(self) -> None:
         t0 = time.monotonic()
-        while not self.stop.wait(0.04):
-            t = time.monotonic() - t0
-            ms = round(t * 1000)
-            w = 2.0 * math.pi * self.roll_rocking_hz
-            roll, p = (self.roll_rocking_rad * math.sin(w * t),
-                       self.roll_rocking_rad * w * math.cos(w * t))
-            self.autopilot.send(mavlink2.MAVLink_attitude_message(ms, roll, 0.0, 0.5, p, 0, 0))
-            if self.depth_on:
-                self.autopilot.send(mavlink2.MAVLink_scaled_pressure2_message(
-                    ms, 1013.25 + 1000 * 9.81 * 2.0 / 100.0, 0.0, 1500))
+        while not self.stop.wait(SENSOR_PERIOD_S):
+            for msg in sensor_messages(time.monotonic() - t0, depth_on=self.depth_on,
+                                       roll_rocking_rad=self.roll_rocking_rad,
+                                       roll_rocking_hz=self.roll_rocking_hz):
+                self.autopilot.send(msg)
