@@ -29,6 +29,7 @@ _T = TypeVar("_T")
 _Ts = TypeVarTuple("_Ts")
 # asyncio's clock resolution (BaseEventLoop: that of the monotonic clock)
 _RESOLUTION_S = time.get_clock_info("monotonic").resolution
+_DEADLOCK_S = 10.0  # wall clock
 _START_S = 1000.0  # away from zero: "never happened" is 0.0 in several components
 
 
@@ -44,8 +45,13 @@ class _JumpingSelector(selectors.DefaultSelector):
         if ready or self.loop is None:
             return ready
         if timeout is None:
-            # no timer at all: only another thread can wake the loop (its self-pipe)
-            return super().select(None)
+            # no timer at all: only another thread can wake the loop (its self-pipe); one that
+            # stays silent this long never will
+            ready = super().select(_DEADLOCK_S)
+            if not ready:
+                raise RuntimeError(f"virtual time: nothing scheduled, nothing ready and no "
+                                   f"thread woke the loop in {_DEADLOCK_S:.0f} s")
+            return ready
         self.loop.advance(timeout)
         return ready
 
