@@ -45,10 +45,10 @@ from mavlink_bridge import (
 from mavlink_bridge.memory import MemoryNetwork
 from mavlink_bridge.ratelimit import RateLimitedLog
 from service import version
-from service.autopilot.link import AutopilotLink
 from service.autopilot.preflight import Preflight, PreflightState
 from service.config.daemon_config import ServiceConfig
 from service.daemon.announce import Announcer
+from service.daemon.autopilot_link import AutopilotLink
 from service.daemon.control import FailsafeEvent, ThrustControl
 from service.daemon.dive_log import dive_loop
 from service.daemon.identify import answer_identification

@@ -2,12 +2,12 @@
 slew limit's restarts.
 
 The daemon's ThrustControl as `rovalloc run` builds it, no links: MANUAL_CONTROL frames through
-pymavlink's codec, the assists fed ATTITUDE and SCALED_PRESSURE2 dated now.
+pymavlink's codec, the assists fed ATTITUDE and SCALED_PRESSURE2 dated now. Its clock is the
+test's (`ManualClock`): time passes when the test says so, exactly, however busy the machine.
 """
 
 from __future__ import annotations
 
-import time
 from typing import Any
 
 import pytest
@@ -25,6 +25,19 @@ TIMEOUT_S = 0.1
 _SENDER = mavlink2.MAVLink(None, srcSystem=255, srcComponent=190)
 
 
+class ManualClock:
+    """A monotonic clock that moves only when told (seconds)."""
+
+    def __init__(self) -> None:
+        self.now_s = 1000.0
+
+    def __call__(self) -> float:
+        return self.now_s
+
+    def sleep(self, dt_s: float) -> None:
+        self.now_s += dt_s
+
+
 def _frame(msg: Any) -> Any:
     data = msg.pack(_SENDER)
     _SENDER.seq = (_SENDER.seq + 1) % 256  # what MAVLink.send does after packing
@@ -38,13 +51,13 @@ def _control(action: int, hold_s: float = 30.0) -> ThrustControl:
                                  validator=make_validator(vehicle))
     registry.set_many({"FS_TIMEOUT": TIMEOUT_S, "FS_ACTION": action, "FS_HOLD_S": hold_s,
                        "JS_GAIN_DEFAULT": 1.0})  # full sticks: the whole full-stick wrench
-    control = ThrustControl(config, vehicle, registry)
+    control = ThrustControl(config, vehicle, registry, clock=ManualClock())
     control.arming.command(True)
     return control
 
 
 def _sense(control: ThrustControl, depth_m: float = 2.0) -> None:
-    now = time.monotonic()
+    now = control.clock()
     for dt in (-0.04, -0.02, 0.0):
         control.assists.on_autopilot(_frame(_SENDER.attitude_encode(0, 0.0, 0.0, 0.0, 0.0, 0.0,
                                                                     0.0)), now + dt)
@@ -59,11 +72,11 @@ def _pilot(control: ThrustControl, x: int, z: int) -> None:
 
 def _lose(control: ThrustControl) -> int:
     """Wait out the timeout (sensing fresh meanwhile) and tick: the failsafe event."""
-    deadline = time.monotonic() + TIMEOUT_S + 0.02
-    while time.monotonic() < deadline:
+    deadline = control.clock() + TIMEOUT_S + 0.02
+    while control.clock() < deadline:
         _sense(control)
-        time.sleep(0.01)
-    return control.tick(time.monotonic())
+        control.clock.sleep(0.01)
+    return control.tick(control.clock())
 
 
 def test_hold_depth_is_the_assists_command_not_the_stale_sticks() -> None:
@@ -82,7 +95,7 @@ def test_hold_depth_is_the_assists_command_not_the_stale_sticks() -> None:
     for _ in range(5):  # the refresh goes on holding
         _sense(control, 2.05)  # 5 cm deeper: the depth loop pushes up (negative Z thrust)
         control.tick(control.pacer.refresh_due_s)
-    assert control.fs.holding(time.monotonic(), control.assists.mode)
+    assert control.fs.holding(control.clock(), control.assists.mode)
     assert all(f < 0.0 for f in control.command.thrust_n[4:])
     assert list(control.command.thrust_n[:4]) == [0.0] * 4
 
@@ -96,13 +109,13 @@ def test_neutral_when_the_action_cannot_hold(why: str) -> None:
     if why == "disarmed":
         control.arming.command(False)
         control.neutral_now()
-    control.tick(time.monotonic())
-    deadline = time.monotonic() + TIMEOUT_S + 0.02
-    while time.monotonic() < deadline:
+    control.tick(control.clock())
+    deadline = control.clock() + TIMEOUT_S + 0.02
+    while control.clock() < deadline:
         if why != "no depth":
             _sense(control)
-        time.sleep(0.01)
-    assert control.tick(time.monotonic()) == FailsafeEvent.LOST
+        control.clock.sleep(0.01)
+    assert control.tick(control.clock()) == FailsafeEvent.LOST
     assert not control.fs.active and control.fs.doing == "thrusters neutral"
     assert control.command is control.neutral
 
@@ -113,11 +126,11 @@ def test_the_hold_ends_in_neutral_after_fs_hold_s() -> None:
     _pilot(control, x=0, z=500)
     _lose(control)
     assert control.fs.active
-    since = time.monotonic()
-    while time.monotonic() - since < 1.05:
+    since = control.clock()
+    while control.clock() - since < 1.05:
         _sense(control)
-        control.tick(time.monotonic())
-        time.sleep(0.02)
+        control.tick(control.clock())
+        control.clock.sleep(0.02)
     assert not control.fs.active and control.command is control.neutral
     assert any("held depth 1 s" in text for _, text in control.notices), control.notices
 
@@ -150,10 +163,10 @@ def test_the_slew_limit_restarts_from_zero_after_a_disarm_and_a_failsafe() -> No
     control = _control(action=0)
     assert control.registry.set("SLEW_X", 2.0).ok
     full_x = control.pilot.full_stick[0]
-    deadline = time.monotonic() + 0.7  # 2 full sticks per second: full in 0.5 s
-    while time.monotonic() < deadline:
+    deadline = control.clock() + 0.7  # 2 full sticks per second: full in 0.5 s
+    while control.clock() < deadline:
         _pilot(control, x=1000, z=500)
-        time.sleep(0.01)
+        control.clock.sleep(0.01)
     assert control.command.tau_achieved[0] > 0.9 * full_x
     for reset in ("disarm", "failsafe"):
         if reset == "disarm":
@@ -177,6 +190,6 @@ def test_fs_action_set_to_0_during_a_hold_ends_it() -> None:
     assert control.fs.active
     assert control.registry.set("FS_ACTION", 0).ok
     _sense(control)
-    control.tick(time.monotonic())
+    control.tick(control.clock())
     assert not control.fs.active and control.command is control.neutral
     assert any("FS_ACTION 0" in text for _, text in control.notices), control.notices

@@ -30,9 +30,6 @@ MODULE_CYCLES: tuple[frozenset[str], ...] = ()
 # package's own top-level modules count as the package, e.g. simulator.params as `simulator`),
 # each with the imports that close it today. A cycle may lose members, never gain one.
 SUBPACKAGE_CYCLES: tuple[frozenset[str], ...] = (
-    # service.autopilot.link imports service.daemon.buttons and .control, while
-    # service.daemon.daemon imports service.autopilot.link and .preflight
-    frozenset({"service.autopilot", "service.daemon"}),
     # service.config.daemon_config / .declare / .pilot_controls import service.params
     # (failsafe_params, ranges) and service.pilot.buttons; service.pilot.mapping and
     # service.params.metadata (inside specs_for) import service.config.daemon_config;
