@@ -12,7 +12,7 @@ The `mqtt:` section is declared in `service.config.mqtt_config` and read by its
 The vehicle file itself is loaded by the daemon with `allocator.load_vehicle`.
 A key that seeds a tunable parameter (pilot.deadzone, pilot.expo, pilot.gain.*,
 failsafe.timeout_s, failsafe.hold_s, output.rate_hz, battery.threshold_v, battery.stale_s) is
-bounded by that parameter's range, `service.params.ranges.PARAM_RANGES`.
+bounded by that parameter's range, `service.config.declare.PARAM_RANGES`.
 """
 
 from __future__ import annotations
@@ -45,12 +45,13 @@ from service.config.declare import (
     seeded,
 )
 from service.config.mqtt_config import MqttConfig, parse_mqtt_config
-from service.config.pilot_controls import ButtonMap, GainConfig, default_buttons
+from service.config.pilot_controls import DEFAULT_BUTTONS, ButtonMap, GainConfig, default_buttons
 from service.config.values import (
     LOG_LEVELS,
     Channel,
     ComponentId,
     Endpoint,
+    FailsafeAction,
     Fallback,
     FullStick,
     OutputMode,
@@ -62,8 +63,6 @@ from service.config.values import (
     system_or_auto,
 )
 from service.errors import ConfigError
-from service.params.failsafe_params import FailsafeAction
-from service.pilot.buttons import DEFAULT_BUTTONS
 
 __all__ = [
     "AllocationConfig",

@@ -22,6 +22,7 @@ __all__ = [
     "Channel",
     "ComponentId",
     "Endpoint",
+    "FailsafeAction",
     "Fallback",
     "FullStick",
     "OutputMode",
@@ -54,6 +55,23 @@ class OutputMode(enum.Enum):
     RC_OVERRIDE = "rc_override"  # RC_CHANNELS_OVERRIDE, PWM on each thruster's channel
     SERVO = "servo"  # COMMAND_LONG MAV_CMD_DO_SET_SERVO per channel, PWM µs
     ACTUATOR = "actuator"  # COMMAND_LONG MAV_CMD_DO_SET_ACTUATOR, normalised [-1, 1]
+
+
+class FailsafeAction(enum.Enum):
+    """What the failsafe does (config key ``failsafe.action``, parameter FS_ACTION)."""
+
+    NEUTRAL = "neutral"  # every thruster at neutral at once
+    DEPTH_HOLD = "depth_hold"  # the assists hold depth, sticks centred; neutral without depth
+
+    @property
+    def code(self) -> int:
+        """The FS_ACTION value."""
+        return 0 if self is FailsafeAction.NEUTRAL else 1
+
+    @classmethod
+    def of_code(cls, value: float) -> FailsafeAction:
+        """The action of a FS_ACTION value (0 or 1)."""
+        return cls.DEPTH_HOLD if int(value) == 1 else cls.NEUTRAL
 
 
 class Fallback(enum.Enum):

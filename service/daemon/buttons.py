@@ -28,7 +28,8 @@ from typing import Any
 from mavlink_bridge import Clock, mavlink2, named_value_float
 from service.assist import AssistMode
 from service.config.daemon_config import PilotConfig
-from service.pilot.buttons import ButtonEdges, ButtonFunction
+from service.config.pilot_controls import ButtonFunction
+from service.pilot.buttons import ButtonEdges
 from service.pilot.gain import gain_text
 from service.pilot.mapping import PilotMapper
 

@@ -29,6 +29,7 @@ from allocator import Allocation, Allocator, AllocatorError, Vehicle
 from mavlink_bridge import Clock, MavlinkEndpoint, mavlink2
 from service.assist import PilotSticks
 from service.config.daemon_config import OutputMode, ServiceConfig
+from service.config.values import FailsafeAction
 from service.daemon.arming import Arming
 from service.daemon.assists import DaemonAssists
 from service.daemon.battery import BATTERY_INPUTS, BatteryFollower, FollowSettings
@@ -38,7 +39,7 @@ from service.daemon.output import MAX_OUTPUT_CHANNEL, OutputSender
 from service.daemon.pacing import OutputPacer
 from service.daemon.status import DaemonCounters
 from service.errors import ConfigError
-from service.params.failsafe_params import FS_ACTION, FailsafeAction
+from service.params.failsafe_params import FS_ACTION
 from service.params.motor_dir import mirrored_bounds
 from service.params.registry import ParameterRegistry
 from service.params.slew_params import apply_slew

@@ -22,8 +22,8 @@ bluerobotics/ardusub-gitbook ``reference/ardusub/safety-setup-page.md``).
 from __future__ import annotations
 
 from service.assist import AssistMode
+from service.config.values import FailsafeAction
 from service.daemon.assists import DaemonAssists
-from service.params.failsafe_params import FailsafeAction
 
 __all__ = ["FailsafeHold"]
 

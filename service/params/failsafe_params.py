@@ -1,4 +1,5 @@
-"""The failsafe action: what the thrusters do when the pilot's input is lost (``FS_ACTION``).
+"""The failsafe action's parameter ``FS_ACTION``: what the thrusters do when the pilot's input is
+lost (the action itself, `FailsafeAction`, is a configuration value: `service.config.values`).
 
 ``FS_TIMEOUT`` (when the failsafe trips) and ``FS_HOLD_S`` (how long a depth hold lasts) are
 seeded parameters with fixed ranges, declared in `service.params.table`; the behaviour is
@@ -7,31 +8,13 @@ seeded parameters with fixed ranges, declared in `service.params.table`; the beh
 
 from __future__ import annotations
 
-import enum
-
+from service.config.values import FailsafeAction
 from service.params.effect import Effect
 from service.params.registry import ParamSpec
 
-__all__ = ["FS_ACTION", "FailsafeAction", "failsafe_action_spec"]
+__all__ = ["FS_ACTION", "failsafe_action_spec"]
 
 FS_ACTION = "FS_ACTION"
-
-
-class FailsafeAction(enum.Enum):
-    """What the failsafe does (config key ``failsafe.action``, parameter FS_ACTION)."""
-
-    NEUTRAL = "neutral"  # every thruster at neutral at once
-    DEPTH_HOLD = "depth_hold"  # the assists hold depth, sticks centred; neutral without depth
-
-    @property
-    def code(self) -> int:
-        """The FS_ACTION value."""
-        return 0 if self is FailsafeAction.NEUTRAL else 1
-
-    @classmethod
-    def of_code(cls, value: float) -> FailsafeAction:
-        """The action of a FS_ACTION value (0 or 1)."""
-        return cls.DEPTH_HOLD if int(value) == 1 else cls.NEUTRAL
 
 
 def failsafe_action_spec(action: FailsafeAction) -> ParamSpec:

@@ -5,7 +5,7 @@ range and default is declared once, below (and in the modules it imports); `docs
 and the ground-station metadata `config/rovalloc-params.json` are generated from these
 declarations (`make param-metadata`, `service.params.reference`, `service.params.metadata`).
 
-Parameters seeded from the configuration take their ranges from `service.params.ranges`:
+Parameters seeded from the configuration take their ranges from `service.config.declare`:
 `PARAM_RANGES` bounds both the parameter and the daemon-config key that seeds it, and the
 vehicle-seeded ones (SUPPLY_V, THRn_FMAX, THRn_FMIN) refuse a vehicle value outside their range
 with a `ConfigError` naming the vehicle file. No configured value is ever clamped silently.

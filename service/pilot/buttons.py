@@ -2,8 +2,10 @@
 
 MANUAL_CONTROL carries 32 buttons: ``buttons`` bits 0..15, ``buttons2`` bits 16..31 (as
 ArduSub merges them, ``ArduSub/joystick.cpp``). `pilot.buttons` maps a button number to one of
-`ButtonFunction`; those buttons are the daemon's: they act here and are cleared from what is
-passed on to the autopilot (`owned_mask`), every other button reaches ArduSub untouched.
+`ButtonFunction` (the configuration's vocabulary, with `DEFAULT_BUTTONS`:
+`service.config.pilot_controls`); those buttons are the daemon's: they act here and are cleared
+from what is passed on to the autopilot (`owned_mask`), every other button reaches ArduSub
+untouched.
 
 `ButtonEdges` turns the button bits of accepted frames into presses:
 
@@ -23,83 +25,22 @@ passed on to the autopilot (`owned_mask`), every other button reaches ArduSub un
 
 from __future__ import annotations
 
-import enum
-from collections.abc import Iterator, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 from mavlink_bridge.counters import Counters
+from service.config.pilot_controls import ButtonFunction
 
 __all__ = [
     "DEBOUNCE_S",
-    "DEFAULT_BUTTONS",
     "ButtonCounters",
     "ButtonEdges",
-    "ButtonFunction",
-    "ButtonMapping",
     "owned_mask",
 ]
 
 DEBOUNCE_S = 0.1
 _ALL = 0xFFFFFFFF
 _MODE_FUNCTIONS = frozenset({"mode_manual", "mode_stabilize", "mode_depth_hold"})
-
-
-class ButtonFunction(enum.Enum):
-    """What a button of the daemon's does."""
-
-    GAIN_UP = "gain_up"  # pilot gain one step up (ArduSub gain_inc)
-    GAIN_DOWN = "gain_down"  # one step down (gain_dec)
-    ARM = "arm"  # arm the thrust allocator (and, in script mode, the autopilot)
-    DISARM = "disarm"
-    MODE_MANUAL = "mode_manual"  # assist modes (AS_MODE)
-    MODE_STABILIZE = "mode_stabilize"
-    MODE_DEPTH_HOLD = "mode_depth_hold"
-    RESERVED = "reserved"  # kept from the autopilot, no action here
-
-
-class ButtonMapping(Mapping[int, ButtonFunction]):
-    """An immutable, hashable button number -> function mapping, in button order (what a frozen
-    configuration section holds)."""
-
-    __slots__ = ("_items",)
-
-    def __init__(self, items: Mapping[int, ButtonFunction]) -> None:
-        self._items = dict(sorted(items.items()))
-
-    def __getitem__(self, button: int) -> ButtonFunction:
-        return self._items[button]
-
-    def __iter__(self) -> Iterator[int]:
-        return iter(self._items)
-
-    def __len__(self) -> int:
-        return len(self._items)
-
-    def __hash__(self) -> int:
-        return hash(tuple(self._items.items()))
-
-    def __eq__(self, other: object) -> bool:
-        return isinstance(other, Mapping) and dict(self._items) == dict(other)
-
-    def __repr__(self) -> str:
-        return f"ButtonMapping({self._items!r})"
-
-
-# ArduSub's default BTNn_FUNCTION (ArduSub/joystick.cpp default_js_buttons): 1 mode_manual,
-# 2 mode_depth_hold, 3 mode_stabilize, 4 disarm, 5 shift, 6 arm, 7 mount_center,
-# 8 input_hold_set, 9/10 camera tilt, 11 gain_inc, 12 gain_dec, 13/14 lights1.
-# The daemon takes the same buttons for the functions whose effect is now its own (the gain
-# and the modes act on the thrust the daemon allocates; ArduSub's would act on a mixer that no
-# longer drives the thrusters), so a pilot's joystick does what it did on a stock BlueROV2.
-# Arm and disarm stay ArduSub's: in script mode the daemon follows the autopilot's armed bit,
-# so one press still arms both. The camera, lights, shift and input hold stay ArduSub's.
-DEFAULT_BUTTONS: Mapping[int, ButtonFunction] = ButtonMapping({
-    1: ButtonFunction.MODE_MANUAL,
-    2: ButtonFunction.MODE_DEPTH_HOLD,
-    3: ButtonFunction.MODE_STABILIZE,
-    11: ButtonFunction.GAIN_UP,
-    12: ButtonFunction.GAIN_DOWN,
-})
 
 
 def owned_mask(buttons: Mapping[int, ButtonFunction]) -> int:

@@ -10,8 +10,9 @@ import pytest
 import yaml
 
 from service.config.daemon_config import load_service_config
+from service.config.pilot_controls import DEFAULT_BUTTONS, ButtonFunction
 from service.errors import ConfigError
-from service.pilot.buttons import DEFAULT_BUTTONS, ButtonEdges, ButtonFunction, owned_mask
+from service.pilot.buttons import ButtonEdges, owned_mask
 
 F = ButtonFunction
 PILOT = (255, 190)

@@ -203,8 +203,8 @@ def test_config_key_sets_the_default_of_alloc_dir(tmp_path: Path) -> None:
 
 def test_config_keys_share_the_parameter_ranges(tmp_path: Path) -> None:
     """A configured value outside its parameter's range is an error, never a silent clamp."""
+    from service.config.declare import PARAM_RANGES
     from service.errors import ConfigError
-    from service.params.ranges import PARAM_RANGES
 
     config = load_service_config(REPO / "config" / "daemon.yaml")
     vehicle = load_vehicle(config.vehicle_path)

@@ -30,11 +30,6 @@ MODULE_CYCLES: tuple[frozenset[str], ...] = ()
 # package's own top-level modules count as the package, e.g. simulator.params as `simulator`),
 # each with the imports that close it today. A cycle may lose members, never gain one.
 SUBPACKAGE_CYCLES: tuple[frozenset[str], ...] = (
-    # service.config.daemon_config / .declare / .pilot_controls import service.params
-    # (failsafe_params, ranges) and service.pilot.buttons; service.pilot.mapping and
-    # service.params.metadata (inside specs_for) import service.config.daemon_config;
-    # service.params.table and .slew_params import service.pilot (gain, shaping)
-    frozenset({"service.config", "service.params", "service.pilot"}),
     # simulator (autopilot, ardusub_setup, cli, sim_file, __init__) imports simulator.ardusub,
     # whose params, script and vehicle modules import simulator.params; simulator.ardusub_setup
     # imports simulator.ftp, whose filesystem imports simulator.errors
