@@ -54,10 +54,12 @@ browser:
 run: $(STAMP)
 	$(BIN)/rovalloc demo --vehicle config/bluerov2.yaml
 
+# Four pytest workers on any machine: most of the suite waits on sockets and processes, not on
+# a core (the closed-loop flights run on simulated time, tests/support/simstack.py).
 test: $(STAMP) broker browser
 	$(BIN)/ruff check allocator mavlink_bridge service simulator demo tests bench
 	$(BIN)/mypy
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n 4
 
 # The inner loop: lint, types, and the unit and property tests that open no socket and start no
 # process (tests/support/no_io.py makes one that does fail, and lists those it deselects), in
