@@ -17,8 +17,10 @@ Layers, each usable alone:
   its mixer and joystick buttons, outputs by ``SERVOn_FUNCTION``, DO_SET_SERVO refusals,
   reboot) and the contract of our ``rovalloc.lua`` script; :mod:`simulator.lenient`: the PX4
   flavour's take-everything command handling.
-- :mod:`simulator.params`, :mod:`simulator.param_protocol`: typed parameters and the MAVLink
-  parameter protocol; :mod:`simulator.ftp`: MAVLink FTP over a small file system.
+- :mod:`simulator.base`: the bottom layer every part builds on: the error base
+  (:mod:`simulator.base.errors`) and typed parameters (:mod:`simulator.base.params`);
+  :mod:`simulator.param_protocol`: the MAVLink parameter protocol; :mod:`simulator.ftp`:
+  MAVLink FTP over a small file system.
 - :mod:`simulator.autopilot`, :mod:`simulator.telemetry`: the MAVLink side.
 
 Published telemetry (to every peer that sent a valid frame): HEARTBEAT (1 Hz,
@@ -30,6 +32,8 @@ data[0:6] = applied body wrench X Y Z K M N (N, N·m), data[6:6+n] = thrust per 
 
 from simulator.ardusub import ArduSubVehicle, RcReceiver, ScriptModel
 from simulator.autopilot import AutopilotCounters, AutopilotOptions, SimAutopilot
+from simulator.base.errors import SimConfigError, SimulatorError
+from simulator.base.params import ParamSpec, ParamStore, ParamType
 from simulator.commands import ChannelCommands, HeldCommandOutputs, OutputStage, pwm_from_normalised
 from simulator.config import (
     AutopilotConfig,
@@ -42,8 +46,6 @@ from simulator.config import (
     parse_sim_config,
 )
 from simulator.dynamics import BodyParameters, SixDofModel
-from simulator.errors import SimConfigError, SimulatorError
-from simulator.params import ParamSpec, ParamStore, ParamType
 from simulator.simulation import SimState, Simulation
 from simulator.telemetry import TAU_B_ARRAY_ID, TAU_B_NAME, Flavour
 from simulator.thrusters import ThrusterBank

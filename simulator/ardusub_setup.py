@@ -22,10 +22,10 @@ from simulator.ardusub import (
     ardusub_param_specs,
     script_param_specs,
 )
+from simulator.base.params import ParamError, ParamStore
 from simulator.config import SimConfig
 from simulator.ftp import DirectoryFileSystem, FileSystem, FtpServer, MemoryFileSystem
 from simulator.param_protocol import ParamServer
-from simulator.params import ParamError, ParamStore
 
 if TYPE_CHECKING:
     from simulator.autopilot import AutopilotOptions

@@ -27,7 +27,7 @@ from pydantic import TypeAdapter, ValidationError
 
 from allocator.declare import config_problem
 from mavlink_bridge import mavlink2
-from simulator.errors import SimConfigError
+from simulator.base.errors import SimConfigError
 from simulator.sim_file import BatterySection
 
 __all__ = ["BATTERY_STATUS_ID", "SYS_STATUS_ID", "BatterySchedule", "battery_schedule",

@@ -16,9 +16,9 @@ from mavlink_bridge import BridgeError
 from mavlink_bridge.log_setup import LOG_FORMATS, setup_logging
 from simulator.ardusub import RcReceiver
 from simulator.autopilot import AutopilotOptions, SimAutopilot
+from simulator.base.errors import SimConfigError
+from simulator.base.params import ParamError, parse_param_assignment
 from simulator.config import check_rates, load_sim_config
-from simulator.errors import SimConfigError
-from simulator.params import ParamError, parse_param_assignment
 from simulator.telemetry import Flavour
 
 __all__ = ["add_arguments", "build_parser", "main", "register", "run_sim"]

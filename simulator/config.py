@@ -56,9 +56,9 @@ from allocator import AllocatorError, Vehicle, load_vehicle
 from allocator.declare import BASE_DIR, config_problem
 from allocator.errors import NO_VALUE
 from allocator.yaml_loading import ConfigFileError, load_yaml_file
+from simulator.base.errors import SimConfigError
 from simulator.battery import BatterySchedule, battery_schedule
 from simulator.dynamics import BodyParameters
-from simulator.errors import SimConfigError
 from simulator.sim_file import (
     SIM_FILE,
     AutopilotConfig,

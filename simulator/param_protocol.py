@@ -26,7 +26,7 @@ from typing import Any
 
 from mavlink_bridge import mavlink2, statustext
 from mavlink_bridge.counters import Counters
-from simulator.params import ParamStore
+from simulator.base.params import ParamStore
 
 __all__ = ["ParamServer", "ParamServerCounters"]
 

@@ -65,7 +65,7 @@ def _check(path: Path, kind: str) -> str:
 def check_command(args: argparse.Namespace) -> int:
     """Check one file; returns the exit status."""
     from service.errors import ConfigError
-    from simulator.errors import SimConfigError
+    from simulator.base.errors import SimConfigError
 
     try:
         kind = args.kind or detect_kind(load_yaml_file(args.file))

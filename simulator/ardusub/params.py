@@ -15,7 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from simulator.ardusub.joystick import DEFAULT_BUTTONS, MAX_BUTTONS
-from simulator.params import ParamSpec, ParamType
+from simulator.base.params import ParamSpec, ParamType
 
 __all__ = [
     "ACCEPTS_DO_SET_SERVO",

@@ -34,7 +34,7 @@ from mavlink_bridge import mavlink2, named_value_float, statustext
 from mavlink_bridge.counters import Counters
 from simulator.ardusub.params import SERVO_OUTPUTS
 from simulator.ardusub.servo_outputs import ServoOutputs
-from simulator.params import ParamSpec, ParamStore, ParamType
+from simulator.base.params import ParamSpec, ParamStore, ParamType
 
 __all__ = [
     "SCRIPT_DIRS",

@@ -42,7 +42,7 @@ from simulator.ardusub.params import ACCEPTS_DO_SET_SERVO, SERVO_OUTPUTS, IdName
 from simulator.ardusub.rc_input import RC_INPUTS, RC_TRIM_US, RcInputs, RcReceiver
 from simulator.ardusub.script import ScriptModel
 from simulator.ardusub.servo_outputs import ServoOutputs
-from simulator.params import ParamStore
+from simulator.base.params import ParamStore
 
 __all__ = ["ArduSubCounters", "ArduSubVehicle"]
 

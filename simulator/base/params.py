@@ -23,7 +23,7 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
 from mavlink_bridge import mavlink2
-from simulator.errors import SimulatorError
+from simulator.base.errors import SimulatorError
 
 __all__ = [
     "PARAM_ID_LEN",

@@ -13,7 +13,7 @@ import os
 from pathlib import Path
 from typing import NamedTuple, Protocol
 
-from simulator.errors import SimulatorError
+from simulator.base.errors import SimulatorError
 
 __all__ = [
     "DirectoryFileSystem",

@@ -19,7 +19,7 @@ from simulator.ardusub import (
     ardusub_param_specs,
     mix_motors,
 )
-from simulator.params import ParamStore
+from simulator.base.params import ParamStore
 from tests.simulator.sim_helpers import GcsPeer, servo_values, text_of
 
 

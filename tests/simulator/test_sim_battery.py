@@ -10,9 +10,9 @@ import pytest
 import yaml
 from pymavlink.dialects.v20 import common as mavlink2
 
+from simulator.base.errors import SimConfigError
 from simulator.battery import BatterySchedule, parse_battery
 from simulator.config import SimConfig, parse_sim_config
-from simulator.errors import SimConfigError
 from simulator.simulation import Simulation
 from simulator.thrusters import ThrusterBank
 from tests.simulator.sim_helpers import (

@@ -8,8 +8,8 @@ from typing import Any
 import pytest
 import yaml
 
+from simulator.base.errors import SimConfigError
 from simulator.config import SimConfig, load_sim_config
-from simulator.errors import SimConfigError
 
 REPO = Path(__file__).resolve().parents[2]
 VEHICLE_FILE = REPO / "config" / "bluerov2.yaml"

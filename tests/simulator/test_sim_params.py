@@ -16,8 +16,8 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from mavlink_bridge import rc_channels_override
 from simulator.autopilot import AutopilotOptions, SimAutopilot
+from simulator.base.errors import SimConfigError
 from simulator.config import load_sim_config
-from simulator.errors import SimConfigError
 from tests.simulator.sim_helpers import PASSTHROUGH, GcsPeer
 
 REPO = Path(__file__).resolve().parents[2]

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from simulator.params import (
+from simulator.base.params import (
     ParamError,
     ParamSpec,
     ParamStore,

@@ -11,8 +11,8 @@ import pytest
 import yaml
 
 from simulator import Simulation
+from simulator.base.errors import SimConfigError
 from simulator.config import PlantSection, SimConfig, load_sim_config
-from simulator.errors import SimConfigError
 from simulator.thrusters import ThrusterBank
 from tests.simulator.sim_helpers import REPO, SIM_FILE
 

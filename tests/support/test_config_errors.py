@@ -9,7 +9,7 @@ import pytest
 
 from allocator.errors import NO_VALUE, VehicleConfigError
 from service.errors import ConfigError
-from simulator.errors import SimConfigError
+from simulator.base.errors import SimConfigError
 
 _KINDS = (ConfigError, SimConfigError, VehicleConfigError)
 

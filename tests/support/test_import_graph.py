@@ -27,14 +27,9 @@ PACKAGES = ("allocator", "mavlink_bridge", "service", "simulator", "demo")
 # Cycles between modules: none today, so none is allowed.
 MODULE_CYCLES: tuple[frozenset[str], ...] = ()
 # Cycles between subpackages (a folder one level down: service.daemon, service.params, ...; a
-# package's own top-level modules count as the package, e.g. simulator.params as `simulator`),
-# each with the imports that close it today. A cycle may lose members, never gain one.
-SUBPACKAGE_CYCLES: tuple[frozenset[str], ...] = (
-    # simulator (autopilot, ardusub_setup, cli, sim_file, __init__) imports simulator.ardusub,
-    # whose params, script and vehicle modules import simulator.params; simulator.ardusub_setup
-    # imports simulator.ftp, whose filesystem imports simulator.errors
-    frozenset({"simulator", "simulator.ardusub", "simulator.ftp"}),
-)
+# package's own top-level modules count as the package, e.g. simulator.config as `simulator`),
+# each with the imports that close it. None today, so none is allowed.
+SUBPACKAGE_CYCLES: tuple[frozenset[str], ...] = ()
 
 
 # Who may import whom among the top-level packages (docs/interfaces.md, the architecture's
@@ -51,7 +46,7 @@ MAY_IMPORT: Mapping[str, frozenset[str]] = {
 # `rovalloc check-config` reading simulation files). May only shrink.
 UPWARD_IMPORTS: frozenset[tuple[str, str]] = frozenset({
     ("service.cli.check", "simulator.config"),
-    ("service.cli.check", "simulator.errors"),
+    ("service.cli.check", "simulator.base.errors"),
     ("service.cli.main", "demo.run"),
     ("service.cli.main", "simulator.cli"),
 })
