@@ -121,6 +121,7 @@ def unknown_names_request() -> bytes:
     return ("{" + body + "}").encode()
 
 
+@pytest.mark.alone  # a CPU budget: beside other workers on two cores it measures them too
 async def test_a_request_takes_at_most_5_ms_of_the_loop(
     mosquitto_broker: MosquittoBroker,
 ) -> None:
