@@ -55,12 +55,13 @@ run: $(STAMP)
 	$(BIN)/rovalloc demo --vehicle config/bluerov2.yaml
 
 # Four pytest workers on any machine: most of the suite waits on sockets and processes, not on
-# a core (the closed-loop flights run on simulated time, tests/support/simstack.py). The few
-# tests that bound the CPU a piece of code takes (marker `alone`) run afterwards, by themselves.
+# a core (the closed-loop flights run on simulated time, tests/support/simstack.py). An idle
+# worker takes tests queued for a busy one (worksteal), so they finish together. The few tests
+# that bound the CPU a piece of code takes (marker `alone`) run afterwards, by themselves.
 test: $(STAMP) broker browser
 	$(BIN)/ruff check allocator mavlink_bridge service simulator demo tests bench
 	$(BIN)/mypy
-	$(BIN)/python -m pytest -q -n 4 -m "not alone"
+	$(BIN)/python -m pytest -q -n 4 --dist worksteal -m "not alone"
 	$(BIN)/python -m pytest -q -m alone
 
 # The inner loop: lint, types, and the unit and property tests that open no socket and start no
