@@ -32,25 +32,22 @@ import contextlib
 import dataclasses
 import gc
 import itertools
-import json
 import logging
 from collections import deque
-from collections.abc import Awaitable, Callable, Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any, TypeVar
 
 from pymavlink.dialects.v20 import common as mavlink2
 
 from allocator import Vehicle, load_vehicle
-from mavlink_bridge import MemoryNetwork
 from service.config.daemon_config import ServiceConfig, load_service_config, parse_link_url
 from service.daemon.daemon import Daemon
 from service.params.registry import ParameterRegistry
 from service.params.table import build_specs, make_validator
-from simulator.virtual_time import VirtualTimeLoop
 from tests.support.fake_autopilot import SENSOR_PERIOD_S, ArduSubBehaviour, sensor_messages
 from tests.support.procs import thruster_pwm, write_daemon_config
-from tests.support.simstack import SimPeer, SimPilot
+from tests.support.simstack import SimLoop, SimPeer, SimPilot
 
 __all__ = ["GCS_COMPONENT", "GCS_SYSTEM", "OutputLog", "SimArduSub", "SimDaemon",
            "SimSensorFeed"]
@@ -97,7 +94,7 @@ class SimArduSub(ArduSubBehaviour, SimPeer):
                  arm_result: int = mavlink2.MAV_RESULT_ACCEPTED) -> None:
         self._messages: deque[Any] = deque()
         self._init_ardusub(params, heartbeat_s, arm_result)
-        SimPeer.__init__(self, harness, system=1, component=1)  # type: ignore[arg-type]
+        SimPeer.__init__(self, harness, system=1, component=1)
         self.outputs = OutputLog()
         # called with every message received while alive, after ArduSub's own answer
         self.also_answer: Callable[[Any], None] | None = None
@@ -183,65 +180,27 @@ class _Records(logging.Handler):
         self.lines.append(self.format(record))
 
 
-class SimDaemon:
+class SimDaemon(SimLoop):
     """The daemon and an ArduSub stand-in in one loop on simulated time; `start()`, `stop()`."""
+
+    task_error = SimDaemonError
 
     def __init__(self, work_dir: Path, *, params: dict[str, float] | None = None,
                  heartbeat_s: float = 0.5, arm_result: int = mavlink2.MAV_RESULT_ACCEPTED,
                  latency_s: float = 0.0) -> None:
         """``params``, ``heartbeat_s``, ``arm_result``: the autopilot's, as `FakeArduSub`'s;
         ``latency_s``: every datagram's delay on the memory network (simulated time)."""
+        super().__init__(latency_s)
         self.work_dir = work_dir
-        self.loop = VirtualTimeLoop()
-        self.network = MemoryNetwork(latency_s, loop=self.loop)
         self.autopilot = SimArduSub(self, params, heartbeat_s=heartbeat_s, arm_result=arm_result)
         self.config: ServiceConfig | None = None
         self.config_path: Path | None = None
         self.vehicle: Vehicle | None = None
-        self.daemon: Daemon | None = None
         self.gcs_address: tuple[str, int] = ("127.0.0.1", _GCS_PORT)
         self.peers: list[SimPeer] = [self.autopilot]
-        self._wake = asyncio.Event()
-        self._tasks: list[asyncio.Task[None]] = []
         self._records = _Records()
         self._levels: dict[str, int] = {}
         self._stopped = False
-
-    # ------------------------------------------------------------------ the loop
-
-    def now(self) -> float:
-        """Simulated time, s (the daemon's clock and the loop's)."""
-        return self.loop.time()
-
-    def wake(self) -> None:
-        """A datagram reached a test's peer: a waiting condition is looked at now."""
-        self._wake.set()
-
-    def _run(self, awaitable: Awaitable[_T]) -> _T:
-        result = self.loop.run_until_complete(awaitable)
-        for task in self._tasks:  # a crashed daemon or stand-in fails the test here
-            if task.done() and not task.cancelled() and task.exception() is not None:
-                raise SimDaemonError(f"task {task.get_name()} ended") from task.exception()
-        return result
-
-    async def _until(self, condition: Callable[[], bool], timeout_s: float) -> bool:
-        deadline = self.loop.time() + timeout_s
-        while not condition():
-            left = deadline - self.loop.time()
-            if left <= 0.0:
-                return False
-            self._wake.clear()
-            with contextlib.suppress(TimeoutError):
-                await asyncio.wait_for(self._wake.wait(), min(left, _POLL_S))
-        return True
-
-    def run_until(self, condition: Callable[[], bool], timeout_s: float) -> bool:
-        """Run until `condition()` holds (True) or `timeout_s` of simulated time passed (False)."""
-        return self._run(self._until(condition, timeout_s))
-
-    def run_for(self, duration_s: float) -> None:
-        """Run for `duration_s` of simulated time."""
-        self._run(asyncio.sleep(duration_s))
 
     # ------------------------------------------------------------------ lifecycle
 
@@ -316,14 +275,6 @@ class SimDaemon:
 
     # ------------------------------------------------------------------ what a test reads
 
-    def status(self) -> dict[str, Any]:
-        """The daemon's status as its status file would hold it now (JSON types; {} before
-        start), as `DaemonProcess.status()`."""
-        if self.daemon is None:
-            return {}
-        data: dict[str, Any] = json.loads(json.dumps(self.daemon.status()))
-        return data
-
     def wait_status(self, predicate: Callable[[dict[str, Any]], bool],
                     timeout_s: float = 10.0) -> dict[str, Any]:
         """Run until `predicate(status)` holds; that status. SimDaemonError (an AssertionError)
@@ -347,7 +298,7 @@ class SimDaemon:
     def gcs(self, system: int = GCS_SYSTEM, *, hello: bool = True) -> SimPeer:
         """A ground station (component 190) to the daemon's GCS link that said hello (a
         HEARTBEAT), as the `gcs_for` fixture."""
-        peer = SimPeer(self, system=system, component=GCS_COMPONENT,  # type: ignore[arg-type]
+        peer = SimPeer(self, system=system, component=GCS_COMPONENT,
                        remote=self.gcs_address)
         self.peers.append(peer)
         if hello:
@@ -356,7 +307,7 @@ class SimDaemon:
 
     def pilot(self, peer: SimPeer, rate_hz: float = 20.0, x: int = 0) -> SimPilot:
         """MANUAL_CONTROL from `peer` at `rate_hz` of simulated time while entered."""
-        pilot = SimPilot(self, peer, rate_hz)  # type: ignore[arg-type]
+        pilot = SimPilot(self, peer, rate_hz)
         pilot.x = x
         return pilot
 

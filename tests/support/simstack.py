@@ -41,7 +41,7 @@ from simulator.config import check_rates
 from simulator.virtual_time import VirtualTimeLoop
 from tests.support.procs import MavPeer
 
-__all__ = ["SimPeer", "SimPilot", "SimStack"]
+__all__ = ["SimLoop", "SimPeer", "SimPilot", "SimStack"]
 
 _T = TypeVar("_T")
 _SIM_PORT = 14555
@@ -50,31 +50,19 @@ _POLL_S = 0.01  # a condition that no datagram announces is looked at this often
 _STOP_S = 5.0
 
 
-class SimStack:
-    """Simulator + daemon in one event loop on simulated time; `start()`, then `stop()`."""
+class SimLoop:
+    """One event loop on simulated time with an in-memory network, and a daemon on it: what a
+    test's peers and pilots run on (`SimStack`, `tests.support.sim_daemon.SimDaemon`)."""
 
-    def __init__(self, options: StackOptions, work_dir: Path, *, latency_s: float = 0.0) -> None:
+    task_error: type[Exception] = StackError  # what a crashed task of the loop is raised as
+
+    def __init__(self, latency_s: float = 0.0) -> None:
         """``latency_s``: every datagram's delay on the memory network (simulated time)."""
-        self.options = options
-        self.layout = LoopbackStack(options, work_dir)  # its configs and files, not processes
         self.loop = VirtualTimeLoop()
         self.network = MemoryNetwork(latency_s, loop=self.loop)
-        self.autopilot: SimAutopilot | None = None
         self.daemon: Daemon | None = None
-        self.gcs_address: tuple[str, int] = ("127.0.0.1", _GCS_PORT)
-        self.sim_address: tuple[str, int] = ("127.0.0.1", _SIM_PORT)
-        self.peers: list[SimPeer] = []
         self._wake = asyncio.Event()
-        self._sim_stop = asyncio.Event()
         self._tasks: list[asyncio.Task[None]] = []
-        self._stopped = False
-
-    @property
-    def daemon_config_path(self) -> Path:
-        """The daemon YAML the stack wrote (and loaded)."""
-        return self.layout.daemon_config_path
-
-    # ------------------------------------------------------------------ the loop
 
     def now(self) -> float:
         """Simulated time, s (the daemon's clock and the loop's)."""
@@ -88,7 +76,7 @@ class SimStack:
         result = self.loop.run_until_complete(awaitable)
         for task in self._tasks:  # a crashed daemon or simulator fails the test here
             if task.done() and not task.cancelled() and task.exception() is not None:
-                raise StackError(f"task {task.get_name()} ended") from task.exception()
+                raise self.task_error(f"task {task.get_name()} ended") from task.exception()
         return result
 
     async def _until(self, condition: Callable[[], bool], timeout_s: float) -> bool:
@@ -103,13 +91,42 @@ class SimStack:
         return True
 
     def run_until(self, condition: Callable[[], bool], timeout_s: float) -> bool:
-        """Run the stack until `condition()` holds (True) or `timeout_s` of simulated time
-        passed (False)."""
+        """Run until `condition()` holds (True) or `timeout_s` of simulated time passed
+        (False)."""
         return self._run(self._until(condition, timeout_s))
 
     def run_for(self, duration_s: float) -> None:
-        """Run the stack for `duration_s` of simulated time."""
+        """Run for `duration_s` of simulated time."""
         self._run(asyncio.sleep(duration_s))
+
+    def status(self) -> dict[str, Any]:
+        """The daemon's status as its status file would hold it now (JSON types; {} before
+        the daemon is built)."""
+        if self.daemon is None:
+            return {}
+        data: dict[str, Any] = json.loads(json.dumps(self.daemon.status()))
+        return data
+
+
+class SimStack(SimLoop):
+    """Simulator + daemon in one event loop on simulated time; `start()`, then `stop()`."""
+
+    def __init__(self, options: StackOptions, work_dir: Path, *, latency_s: float = 0.0) -> None:
+        """``latency_s``: every datagram's delay on the memory network (simulated time)."""
+        super().__init__(latency_s)
+        self.options = options
+        self.layout = LoopbackStack(options, work_dir)  # its configs and files, not processes
+        self.autopilot: SimAutopilot | None = None
+        self.gcs_address: tuple[str, int] = ("127.0.0.1", _GCS_PORT)
+        self.sim_address: tuple[str, int] = ("127.0.0.1", _SIM_PORT)
+        self.peers: list[SimPeer] = []
+        self._sim_stop = asyncio.Event()
+        self._stopped = False
+
+    @property
+    def daemon_config_path(self) -> Path:
+        """The daemon YAML the stack wrote (and loaded)."""
+        return self.layout.daemon_config_path
 
     # ------------------------------------------------------------------ lifecycle
 
@@ -174,13 +191,6 @@ class SimStack:
             raise StackError(f"no preflight result within {timeout_s:.0f} s of simulated time")
         return self.status()
 
-    def status(self) -> dict[str, Any]:
-        """The daemon's status as its status file would hold it now (JSON types)."""
-        if self.daemon is None:
-            return {}
-        data: dict[str, Any] = json.loads(json.dumps(self.daemon.status()))
-        return data
-
     def peer(self, *, system: int, component: int, remote: tuple[str, int]) -> SimPeer:
         """A pymavlink peer of this stack (a ground station, or a direct peer of the sim)."""
         peer = SimPeer(self, system=system, component=component, remote=remote)
@@ -225,7 +235,7 @@ class SimStack:
 class SimPeer(MavPeer):
     """A `MavPeer` on the stack's memory network, its timeouts on the stack's clock."""
 
-    def __init__(self, stack: SimStack, *, system: int, component: int,
+    def __init__(self, stack: SimLoop, *, system: int, component: int,
                  remote: tuple[str, int] | None = None, signing_key: bytes | None = None,
                  link_id: int = 0) -> None:
         self._stack = stack
@@ -277,7 +287,7 @@ class SimPilot:
     """MANUAL_CONTROL at `rate_hz` of simulated time from a task on the stack's loop, sticks and
     the 32 buttons settable (as `tests.support.harness.Pilot`, whose thread keeps wall time)."""
 
-    def __init__(self, stack: SimStack, peer: SimPeer, rate_hz: float) -> None:
+    def __init__(self, stack: SimLoop, peer: SimPeer, rate_hz: float) -> None:
         self.stack = stack
         self.peer = peer
         self.rate_hz = rate_hz
