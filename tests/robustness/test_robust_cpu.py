@@ -23,8 +23,13 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
 
+import pytest
+
 from tests.support.harness import OutputRecorder, Pilot
 from tests.support.procs import MavPeer
+
+# the daemon's output rate in real time, beside floods: measured with no other test beside it
+pytestmark = pytest.mark.alone
 
 RATE_HZ = 50.0
 HOLD_MS = 200.0  # the script's RVA_HOLD_MS (tests.support.fake_autopilot.SCRIPT_SETUP)

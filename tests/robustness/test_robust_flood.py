@@ -22,6 +22,9 @@ from allocator import Vehicle
 from tests.support.harness import OutputRecorder, Pilot, rss_kb, udp_drops
 from tests.support.procs import REPO_ROOT, MavPeer, expected_allocation
 
+# the daemon's output rate in real time, beside floods: measured with no other test beside it
+pytestmark = pytest.mark.alone
+
 FLOOD_RATE_HZ = 20_000.0
 FLOOD_S = 10.0
 SENDERS = 2

@@ -37,6 +37,9 @@ from tests.support.harness import (
 )
 from tests.support.procs import DaemonProcess, MavPeer, expected_allocation, manual_control
 
+# the daemon's output rate in real time, beside floods: measured with no other test beside it
+pytestmark = pytest.mark.alone
+
 RATE_HZ = 50.0
 FUZZ_RATE_HZ = 4000.0
 FUZZ_COUNT = 10_000

@@ -28,6 +28,9 @@ from allocator import Vehicle
 from tests.support.harness import OutputRecorder, Pilot
 from tests.support.procs import REPO_ROOT, MavPeer, expected_allocation
 
+# the daemon's output rate in real time, beside floods: measured with no other test beside it
+pytestmark = pytest.mark.alone
+
 STORM_SETS = 500
 STORM_S = 1.0
 STORM_NAMES = (
