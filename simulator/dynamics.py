@@ -27,10 +27,19 @@ ch. 7.5, the 6-DOF equations of motion of an underwater vehicle)::
 
 Integration is fixed-step classic Runge–Kutta 4 with tau held over the step (zero-order hold);
 the quaternion is renormalised after each step.
+
+Two forms of the same equations: :meth:`SixDofModel.state_derivative` writes them with the
+matrices above (numpy), for reading and as the reference; :meth:`SixDofModel.step_state_rk4`,
+which runs four derivatives per physics step, evaluates them on plain floats with the constant
+products folded in at construction (``M`` and ``M^-1`` as rows, ``C(nu) nu`` written out by
+Theorem 3.2, ``g`` from ``W r_g - B r_b``), because numpy's per-call cost on 3- and 6-vectors
+is most of a model evaluation. The two agree to rounding (tests compare long runs).
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -205,6 +214,7 @@ class SixDofModel:
         self._d_quad = np.asarray(params.damping_quadratic, dtype=np.float64)
         self._r_g = r_g
         self._r_b = np.asarray(params.r_b_b_m, dtype=np.float64)
+        self._kernel = _FloatKernel(self.m, self.m_inv, params)
 
     def coriolis(self, nu: Vector) -> Vector:
         """C(nu) = C_RB(nu) + C_A(nu) (6×6)."""
@@ -239,19 +249,14 @@ class SixDofModel:
         return self._nu_dot(rotation_matrix(eta[3], eta[4], eta[5]), nu, tau)
 
     def _nu_dot(self, r_nb: Vector, nu: Vector, tau: Vector) -> Vector:
-        # C(nu) nu written out (Theorem 3.2) and D(nu) nu as a product of diagonals: the matrix
-        # forms above are for inspection; this runs 4 times per RK4 step.
-        m = self.m
-        nu1, nu2 = nu[:3], nu[3:]
-        a = m[:3, :3] @ nu1 + m[:3, 3:] @ nu2
-        b = m[3:, :3] @ nu1 + m[3:, 3:] @ nu2
-        c_nu = np.concatenate((-_cross(a, nu2), -_cross(a, nu1) - _cross(b, nu2)))
-        d_nu = (self._d_lin + self._d_quad * np.abs(nu)) * nu
-        rhs = tau - c_nu - d_nu - self.restoring_r(r_nb)
+        rhs = tau - self.coriolis(nu) @ nu - self.damping(nu) @ nu - self.restoring_r(r_nb)
         return np.asarray(self.m_inv @ rhs, dtype=np.float64)
 
     def state_derivative(self, x: Vector, tau: Vector) -> Vector:
-        """x_dot for the integrated state x = [p_n (3), q (4), nu (6)]."""
+        """x_dot for the integrated state x = [p_n (3), q (4), nu (6)], in matrix form.
+
+        The reference for :meth:`step_state_rk4`, which evaluates the same on floats.
+        """
         q, nu = x[3:7], x[7:]
         r_nb = rotation_matrix_q(q)
         return np.concatenate(
@@ -260,14 +265,25 @@ class SixDofModel:
 
     def step_state_rk4(self, x: Vector, tau: Vector, dt_s: float) -> Vector:
         """One classic RK4 step of the 13-element state with tau held; q renormalised."""
-        tau = np.asarray(tau, dtype=np.float64)
-        k1 = self.state_derivative(x, tau)
-        k2 = self.state_derivative(x + 0.5 * dt_s * k1, tau)
-        k3 = self.state_derivative(x + 0.5 * dt_s * k2, tau)
-        k4 = self.state_derivative(x + dt_s * k3, tau)
-        out = x + dt_s / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        out[3:7] /= np.linalg.norm(out[3:7])
-        return np.asarray(out, dtype=np.float64)
+        x0: list[float] = np.asarray(x, dtype=np.float64).tolist()
+        tau_f: list[float] = np.asarray(tau, dtype=np.float64).tolist()
+        derivative = self.float_derivative
+        h = 0.5 * dt_s
+        k1 = derivative(x0, tau_f)
+        k2 = derivative([a + h * b for a, b in zip(x0, k1, strict=True)], tau_f)
+        k3 = derivative([a + h * b for a, b in zip(x0, k2, strict=True)], tau_f)
+        k4 = derivative([a + dt_s * b for a, b in zip(x0, k3, strict=True)], tau_f)
+        sixth = dt_s / 6.0
+        out = [a + sixth * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+               for a, b1, b2, b3, b4 in zip(x0, k1, k2, k3, k4, strict=True)]
+        e0, e1, e2, e3 = out[3:7]
+        norm = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2 + e3 * e3)
+        out[3:7] = [e0 / norm, e1 / norm, e2 / norm, e3 / norm]
+        return np.array(out, dtype=np.float64)
+
+    def float_derivative(self, x: Sequence[float], tau: Sequence[float]) -> list[float]:
+        """:meth:`state_derivative` on plain floats (13 and 6 in, 13 out), as RK4 runs it."""
+        return self._kernel.derivative(x, tau)
 
     @staticmethod
     def state_from(eta: Vector, nu: Vector) -> Vector:
@@ -300,3 +316,74 @@ class SixDofModel:
         z_b = eta[2] + (r_nb @ self._r_b)[2]
         # z is down: weight loses potential going down, buoyancy gains it.
         return float(-self.params.weight_n * z_g + self.params.buoyancy_n * z_b)
+
+
+class _FloatKernel:
+    """x_dot of :meth:`SixDofModel.state_derivative` on plain floats (see the module docstring)."""
+
+    def __init__(self, m: Vector, m_inv: Vector, params: BodyParameters) -> None:
+        self._m = tuple(tuple(float(v) for v in row) for row in m)
+        self._m_inv = tuple(tuple(float(v) for v in row) for row in m_inv)
+        self._d_lin = tuple(float(v) for v in params.damping_linear)
+        self._d_quad = tuple(float(v) for v in params.damping_quadratic)
+        w_n, b_n = params.weight_n, params.buoyancy_n
+        # force = (W - B) down_b, moment = r_g × W down_b + r_b × (-B down_b) = c × down_b
+        self._net_weight_n = w_n - b_n
+        self._moment_arm_nm = tuple(
+            w_n * g - b_n * b for g, b in zip(params.r_g_b_m, params.r_b_b_m, strict=True))
+
+    def derivative(self, x: Sequence[float], tau: Sequence[float]) -> list[float]:
+        """x_dot (13 floats) of state ``x`` (13) under ``tau`` (6)."""
+        _, _, _, e0, e1, e2, e3, u, v, w, p, q, r = x
+        # R(q) = I + 2 e0 S(eps) + 2 S(eps)^2, with S(eps)^2 = eps epsᵀ - |eps|² I
+        r00 = 1.0 - 2.0 * (e2 * e2 + e3 * e3)
+        r01 = 2.0 * (e1 * e2 - e0 * e3)
+        r02 = 2.0 * (e1 * e3 + e0 * e2)
+        r10 = 2.0 * (e1 * e2 + e0 * e3)
+        r11 = 1.0 - 2.0 * (e1 * e1 + e3 * e3)
+        r12 = 2.0 * (e2 * e3 - e0 * e1)
+        dx = 2.0 * (e1 * e3 - e0 * e2)  # third row: body components of NED down
+        dy = 2.0 * (e2 * e3 + e0 * e1)
+        dz = 1.0 - 2.0 * (e1 * e1 + e2 * e2)
+
+        # a, b = the linear and angular parts of M nu (Theorem 3.2)
+        m0, m1, m2, m3, m4, m5 = self._m
+        a0 = m0[0] * u + m0[1] * v + m0[2] * w + m0[3] * p + m0[4] * q + m0[5] * r
+        a1 = m1[0] * u + m1[1] * v + m1[2] * w + m1[3] * p + m1[4] * q + m1[5] * r
+        a2 = m2[0] * u + m2[1] * v + m2[2] * w + m2[3] * p + m2[4] * q + m2[5] * r
+        b0 = m3[0] * u + m3[1] * v + m3[2] * w + m3[3] * p + m3[4] * q + m3[5] * r
+        b1 = m4[0] * u + m4[1] * v + m4[2] * w + m4[3] * p + m4[4] * q + m4[5] * r
+        b2 = m5[0] * u + m5[1] * v + m5[2] * w + m5[3] * p + m5[4] * q + m5[5] * r
+
+        dl0, dl1, dl2, dl3, dl4, dl5 = self._d_lin
+        dq0, dq1, dq2, dq3, dq4, dq5 = self._d_quad
+        wb = self._net_weight_n
+        cx, cy, cz = self._moment_arm_nm
+        t0, t1, t2, t3, t4, t5 = tau
+        # rhs = tau - C(nu) nu - D(nu) nu - g(eta); C(nu) nu = [nu_2 × a; nu_2 × b + nu_1 × a]
+        s0 = t0 - (q * a2 - r * a1) - (dl0 + dq0 * abs(u)) * u + wb * dx
+        s1 = t1 - (r * a0 - p * a2) - (dl1 + dq1 * abs(v)) * v + wb * dy
+        s2 = t2 - (p * a1 - q * a0) - (dl2 + dq2 * abs(w)) * w + wb * dz
+        s3 = (t3 - (q * b2 - r * b1 + v * a2 - w * a1) - (dl3 + dq3 * abs(p)) * p
+              + (cy * dz - cz * dy))
+        s4 = (t4 - (r * b0 - p * b2 + w * a0 - u * a2) - (dl4 + dq4 * abs(q)) * q
+              + (cz * dx - cx * dz))
+        s5 = (t5 - (p * b1 - q * b0 + u * a1 - v * a0) - (dl5 + dq5 * abs(r)) * r
+              + (cx * dy - cy * dx))
+
+        n0, n1, n2, n3, n4, n5 = self._m_inv
+        return [
+            r00 * u + r01 * v + r02 * w,
+            r10 * u + r11 * v + r12 * w,
+            dx * u + dy * v + dz * w,
+            0.5 * (-e1 * p - e2 * q - e3 * r),
+            0.5 * (e0 * p - e3 * q + e2 * r),
+            0.5 * (e3 * p + e0 * q - e1 * r),
+            0.5 * (-e2 * p + e1 * q + e0 * r),
+            n0[0] * s0 + n0[1] * s1 + n0[2] * s2 + n0[3] * s3 + n0[4] * s4 + n0[5] * s5,
+            n1[0] * s0 + n1[1] * s1 + n1[2] * s2 + n1[3] * s3 + n1[4] * s4 + n1[5] * s5,
+            n2[0] * s0 + n2[1] * s1 + n2[2] * s2 + n2[3] * s3 + n2[4] * s4 + n2[5] * s5,
+            n3[0] * s0 + n3[1] * s1 + n3[2] * s2 + n3[3] * s3 + n3[4] * s4 + n3[5] * s5,
+            n4[0] * s0 + n4[1] * s1 + n4[2] * s2 + n4[3] * s3 + n4[4] * s4 + n4[5] * s5,
+            n5[0] * s0 + n5[1] * s1 + n5[2] * s2 + n5[3] * s3 + n5[4] * s4 + n5[5] * s5,
+        ]

@@ -1,4 +1,5 @@
-"""The Fossen 6-DOF model: equilibria, terminal speeds, signs, restoring, energy, convergence."""
+"""The Fossen 6-DOF model: equilibria, terminal speeds, signs, restoring, energy, convergence,
+and the float path the simulation steps with against the matrix form."""
 
 from __future__ import annotations
 
@@ -180,3 +181,54 @@ def test_tumbling_through_ninety_degrees_pitch_stays_finite(body: BodyParameters
     assert np.all(np.isfinite(x))
     assert float(np.linalg.norm(x[3:7])) == pytest.approx(1.0)
     assert max(pitches) > math.radians(89.0)  # it went over the top
+
+
+def _matrix_form_rk4(model: SixDofModel, x: np.ndarray, tau: np.ndarray,
+                     dt_s: float) -> np.ndarray:
+    """Classic RK4 on the matrix-form derivative, quaternion renormalised, in numpy."""
+    k1 = model.state_derivative(x, tau)
+    k2 = model.state_derivative(x + 0.5 * dt_s * k1, tau)
+    k3 = model.state_derivative(x + 0.5 * dt_s * k2, tau)
+    k4 = model.state_derivative(x + dt_s * k3, tau)
+    out = x + dt_s / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    out[3:7] /= np.linalg.norm(out[3:7])
+    return out
+
+
+def _unbalanced(body: BodyParameters) -> BodyParameters:
+    """Off-centre CG and CB, buoyant: every term of M, C, D and g is non-zero somewhere."""
+    return dataclasses.replace(body, volume_m3=0.0139, r_b_b_m=(0.004, 0.003, -0.03))
+
+
+def test_float_derivative_is_the_matrix_form(body_offset_cg: BodyParameters) -> None:
+    model = SixDofModel(_unbalanced(body_offset_cg))
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        # the RK4 stages evaluate the derivative off the unit sphere too
+        x = np.concatenate((rng.normal(size=3), rng.normal(size=4) * 0.6, rng.normal(size=6)))
+        tau = rng.normal(scale=20.0, size=6)
+        step = model.step_state_rk4(x, tau, 0.0)  # dt 0: only the renormalised quaternion
+        np.testing.assert_allclose(step[3:7], x[3:7] / np.linalg.norm(x[3:7]), rtol=1e-15)
+        reference = model.state_derivative(x, tau)
+        fast = np.array(model.float_derivative(x.tolist(), tau.tolist()))
+        np.testing.assert_allclose(fast, reference, rtol=1e-12, atol=1e-12 * np.abs(
+            reference).max())
+
+
+def test_float_rk4_follows_the_matrix_form_over_a_long_tumbling_run(
+        body_offset_cg: BodyParameters) -> None:
+    model = SixDofModel(_unbalanced(body_offset_cg))
+    x_fast = x_ref = model.state_from(np.array([1.0, -2.0, 3.0, 0.4, -0.3, 2.0]),
+                                      np.array([0.5, -0.3, 0.2, 0.8, -0.6, 0.9]))
+    max_roll_rad = 0.0
+    for k in range(2000):  # 10 s of a varying wrench that rolls the vehicle over
+        t_s = k * DT_S
+        tau = np.array([30.0 * math.sin(0.5 * t_s), -10.0 * math.cos(0.3 * t_s),
+                        15.0 * math.sin(0.7 * t_s), 12.0 * math.sin(0.4 * t_s),
+                        -2.0 * math.cos(1.3 * t_s), 1.2 * math.sin(0.2 * t_s)])
+        x_fast = model.step_state_rk4(x_fast, tau, DT_S)
+        x_ref = _matrix_form_rk4(model, x_ref, tau, DT_S)
+        max_roll_rad = max(max_roll_rad, abs(float(euler_from_quaternion(x_ref[3:7])[0])))
+    np.testing.assert_allclose(x_fast, x_ref, rtol=1e-9, atol=1e-9)
+    assert max_roll_rad > math.pi / 2
+    assert np.linalg.norm(x_ref[7:]) > 0.1
