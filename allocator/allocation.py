@@ -139,6 +139,10 @@ class Allocation:
         """``pwm_us`` as a new list of ints, without building the array (output encoders)."""
         return list(self._d[2])
 
+    def thrust_list(self) -> list[float]:
+        """``thrust_n`` as a new list of floats, without building the array."""
+        return [float(f) for f in self._d[1]]
+
     @property
     def command_norm(self) -> FloatArray:
         """(n,) (pwm - neutral) / span of that side, in [-1, 1]."""

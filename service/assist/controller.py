@@ -40,6 +40,7 @@ from service.assist.coupling import (
     STEADY_RATE_RAD_S,
     STEADY_TILT_RAD,
     ArmEstimate,
+    YawBalance,
 )
 from service.assist.design import (
     ATTITUDE_TIMING,
@@ -101,6 +102,7 @@ class AssistController:
         self._roll = PidAxis(g.roll())
         self._pitch = PidAxis(g.pitch())
         self.arm = ArmEstimate(g.arm_learn_s, g.arm_max_m)  # horizontals' height error, learned
+        self.balance = YawBalance(g.arm_learn_s)  # reverse thrust's error in yaw, learned
         self._apply_gains()
         self._mode = AssistMode.MANUAL
         self._pending = False  # a newly accepted mode is engaged on the next update
@@ -111,6 +113,8 @@ class AssistController:
         self._last_correction: tuple[float, ...] = _ZERO6
         self._levelled = (False, False)  # the roll and pitch loops ran last cycle
         self._steady_s = 0.0  # how long the vehicle has been steady (for the arm estimate)
+        self._yaw_steady_s = 0.0  # how long the heading has been held steady (for the balance)
+        self._held_last = False  # the heading loop held (HOLD phase) last cycle
         self._last_pilot_h = (0.0, 0.0)  # the pilot's X, Y last cycle
         self._queued_depth_m: float | None = None  # commanded before the mode was engaged
         self.guard = OscillationGuard()  # trips to MANUAL on a limit cycle (configure() it)
@@ -158,6 +162,7 @@ class AssistController:
         self._apply_gains()
         self._depth.set_floor(gains.surface_depth_m)
         self.arm.configure(gains.arm_learn_s, gains.arm_max_m)
+        self.balance.configure(gains.arm_learn_s)
 
     @property
     def sensing_ratios(self) -> tuple[float, float]:
@@ -265,14 +270,19 @@ class AssistController:
             terms = pid.update(-angle, 0.0, rate, dt, blocked[dof])
             corr[dof], frozen[slot] = terms.output + arm_ff[slot - 1], terms.frozen
         # Heading: the yaw stick commands a rate, the heading is held when it is centred.
+        # The reverse thrust's imbalance in yaw is fed forward the same way (YawBalance).
         if self.owners[_N] is not None:
             yaw_rate = self._yaw_rate(att)
             stick = shaped(sticks.yaw, g.yaw_band)
             rate_cmd = None if stick == 0.0 else stick * g.yaw_rate_max_rad_s
+            self._learn_balance(dt, yaw_rate, feedback, blocked)
             terms = self._yaw.step(now_s, dt, att.yaw_rad, yaw_rate, rate_cmd, blocked[_N],
                                    g.yaw_settle_rad_s, g.settle_timeout_s, g.yaw_rate_max_rad_s,
                                    brake_accel=g.yaw_brake_rad_s2, inertia=self._inertias[3])
-            ff = 0.0 if rate_cmd is None else g.yaw_rate_ff_nms_rad * self.scales[3] * rate_cmd
+            self._held_last = self._yaw.phase is HoldPhase.HOLD
+            ff = self.balance.feed_forward(feedback.reverse_yaw_nm)
+            if rate_cmd is not None:
+                ff += g.yaw_rate_ff_nms_rad * self.scales[3] * rate_cmd
             n_total = min(max(terms.output + ff, -g.yaw_out_max_nm), g.yaw_out_max_nm)
             corr[_N], frozen[3] = n_total - pilot[_N], terms.frozen
         if self._mode is AssistMode.DEPTH_HOLD and snapshot.depth_m is not None:
@@ -329,6 +339,21 @@ class AssistController:
             x_now, y_now = horizontal  # what the feed-forward multiplies this cycle
             self._roll.reset(self._roll.integrator - change * y_now)
             self._pitch.reset(self._pitch.integrator + change * x_now)
+
+    def _learn_balance(self, dt: float, yaw_rate: float, feedback: SaturationFeedback,
+                       blocked: Sequence[int]) -> None:
+        """Last cycle's heading moment, once the heading has been held steady a while, to the
+        yaw balance; a change of it moves from the integrator into the feed-forward."""
+        if not self._held_last or abs(yaw_rate) > 2.0 * STEADY_RATE_RAD_S:
+            self._yaw_steady_s = max(self._yaw_steady_s - 2.0 * dt, 0.0)
+            return
+        self._yaw_steady_s = min(self._yaw_steady_s + dt, STEADY_FOR_S)
+        if self._yaw_steady_s < STEADY_FOR_S or blocked[_N] != 0:
+            return
+        reverse = feedback.reverse_yaw_nm
+        change = self.balance.observe(dt, reverse, self._last_total[_N])
+        if change:
+            self._yaw.pid.reset(self._yaw.pid.integrator - change * reverse)
 
     @staticmethod
     def _yaw_rate(att: Attitude) -> float:
@@ -451,6 +476,7 @@ class AssistController:
                 blocked: tuple[int, ...], frozen: tuple[bool, ...]) -> AssistOutput:
         if corr is _ZERO6:  # no loop acted this cycle
             self._levelled = (False, False)
+            self._held_last = False
         self._last_correction = corr
         self._last_total = tuple(p + c for p, c in zip(pilot, corr, strict=True))
         events = tuple(self._events)

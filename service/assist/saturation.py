@@ -21,8 +21,8 @@ from dataclasses import dataclass
 from allocator import Allocation, Vehicle
 from service.assist.modes import AssistMode
 
-__all__ = ["NO_SATURATION", "SaturationFeedback", "blocked_directions", "split_for_allocation",
-           "subsystem_of_dof"]
+__all__ = ["NO_SATURATION", "SaturationFeedback", "blocked_directions", "reverse_yaw_moment",
+           "split_for_allocation", "subsystem_of_dof"]
 
 # Unattained parts below this (N or N·m), or this fraction of the demand, are rounding.
 _ABS_TOL = 1e-6
@@ -38,19 +38,25 @@ class SaturationFeedback:
     tau_feasible: tuple[float, ...]
     subsystem_scales: tuple[float, ...] = ()
     horizontal: tuple[float, float] = (0.0, 0.0)  # body X, Y produced (N)
+    #: the yaw moment planned for the thrusters run in reverse (N·m; service.assist.coupling)
+    reverse_yaw_nm: float = 0.0
 
     @classmethod
-    def from_allocation(cls, allocation: Allocation) -> SaturationFeedback:
-        """The three fields of an :class:`allocator.Allocation`."""
+    def from_allocation(cls, allocation: Allocation,
+                        yaw_row: Sequence[float] = ()) -> SaturationFeedback:
+        """The three fields of an :class:`allocator.Allocation`; ``yaw_row`` (B's N row, one
+        entry per thruster) gives ``reverse_yaw_nm`` (empty: 0)."""
         achieved = allocation.tau_achieved
         return cls(tuple(float(x) for x in allocation.tau_demanded),
                    tuple(float(x) for x in allocation.tau_feasible),
                    tuple(float(s) for s in allocation.subsystem_scales),
-                   (float(achieved[0]), float(achieved[1])))
+                   (float(achieved[0]), float(achieved[1])),
+                   reverse_yaw_moment(allocation, yaw_row))
 
     @classmethod
     def from_priority_allocation(cls, allocation: Allocation, pilot: Sequence[float],
-                                 owners: Sequence[int | None]) -> SaturationFeedback:
+                                 owners: Sequence[int | None],
+                                 yaw_row: Sequence[float] = ()) -> SaturationFeedback:
         """An :meth:`allocator.Allocator.allocate_priority` result with the corrections as its
         priority: what the assists asked (the demand less the pilot's part) against what of it
         was produced (the achieved wrench less the fraction of the pilot's part produced). The
@@ -63,7 +69,17 @@ class SaturationFeedback:
         for i, k in enumerate(owners):
             feasible.append(0.0 if k is None else float(achieved[i]) - scales[k] * pilot[i])
         return cls(tuple(demanded), tuple(feasible), (),
-                   (float(achieved[0]), float(achieved[1])))
+                   (float(achieved[0]), float(achieved[1])),
+                   reverse_yaw_moment(allocation, yaw_row))
+
+
+def reverse_yaw_moment(allocation: Allocation, yaw_row: Sequence[float]) -> float:
+    """The yaw moment (N·m) the allocation plans for its thrusters run in reverse: the sum of
+    ``yaw_row[i]·f_i`` over ``f_i < 0`` (0 for an empty ``yaw_row``)."""
+    if not yaw_row:
+        return 0.0
+    return float(sum(n * f for n, f in zip(yaw_row, allocation.thrust_list(), strict=True)
+                     if f < 0.0))
 
 
 def split_for_allocation(mode: AssistMode, pilot: Sequence[float],

@@ -18,7 +18,11 @@ thresholds ``AS_GUARD*``, live): a loop that limit-cycles drops the assists to M
 file's ``assist.guard``. A commanded depth in DEPTH HOLD:
 SET_POSITION_TARGET_GLOBAL_INT (alt) or SET_POSITION_TARGET_LOCAL_NED (z) addressed to our
 component (`service.daemon.position_target`; a refusal is counted, logged and said as
-STATUSTEXT, rate-limited). See ``docs/assist.md``.
+STATUSTEXT, rate-limited). What the assists learn in flight (`service.assist.coupling`: the
+horizontals' arm, the reverse thrust's error in yaw) is kept in ``AS_LRN_ARM`` and
+``AS_LRN_BAL``, written at most every 10 s and when the assists disengage, and seeds them at the
+next start: a vehicle that has flown once starts its next flight with what it learned. See
+``docs/assist.md``.
 """
 
 from __future__ import annotations
@@ -47,7 +51,13 @@ from service.assist import (
     subsystem_of_dof,
 )
 from service.daemon.position_target import PositionTargetCounters, depth_request
-from service.params.assist_params import GAIN_IDS, GUARD_IDS, MODE_PARAM
+from service.params.assist_params import (
+    GAIN_IDS,
+    GUARD_IDS,
+    LEARNED_ARM_PARAM,
+    LEARNED_BALANCE_PARAM,
+    MODE_PARAM,
+)
 
 __all__ = ["DaemonAssists"]
 
@@ -61,6 +71,10 @@ _SET_MESSAGE_INTERVAL = int(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL)
 _SET_MODE = int(mavlink2.MAV_CMD_DO_SET_MODE)
 _INPUTS = frozenset(("ATTITUDE", "SCALED_PRESSURE2", "GLOBAL_POSITION_INT"))
 _TEXT_INTERVAL_S = 2.0  # per outcome: a streamed target must not flood the ground station
+# What was learned in flight goes to its parameter at most this often (the file is on an SD
+# card), and only once it moved by a resolution's worth (m, fraction).
+_LEARNED_SAVE_S = 10.0
+_LEARNED_RESOLUTION = {LEARNED_ARM_PARAM: 0.0005, LEARNED_BALANCE_PARAM: 0.002}
 
 
 class DaemonAssists:
@@ -73,6 +87,7 @@ class DaemonAssists:
         self.clock = clock
         self.estimate = VehicleEstimate()
         self.owners = subsystem_of_dof(vehicle)
+        self.yaw_row = tuple(float(n) for n in vehicle.B[5])  # N per N of each thruster
         try:
             gains = AssistGains.from_params({k: v for k, v in values.items() if k in GAIN_IDS})
         except AssistError as exc:  # a parameter file of another release: fly on the defaults
@@ -85,6 +100,11 @@ class DaemonAssists:
             _log.warning("oscillation guard from the parameters refused (%s): defaults used", exc)
             guard = GuardConfig()
         self.controller.guard.configure(guard)
+        self.controller.arm.seed(values.get(LEARNED_ARM_PARAM, 0.0))
+        self.controller.balance.seed(values.get(LEARNED_BALANCE_PARAM, 0.0))
+        self._learned_saved_s = clock()
+        self._learned_kept = {name: float(values.get(name, 0.0))
+                              for name in _LEARNED_RESOLUTION}
         self.feedback: SaturationFeedback = NO_SATURATION
         self.sticks = PilotSticks.from_manual_control(0, 0, 500, 0)
         self.notify = notify  # (MAV_SEVERITY, text): ThrustControl's notices, said by the daemon
@@ -178,6 +198,13 @@ class DaemonAssists:
                 if change is ModeChange.REFUSED:
                     self._sync_param()
             return
+        if name in _LEARNED_RESOLUTION:  # a ground station's value, or our own write-back
+            self._learned_kept[name] = value
+            if abs(value - self._learned()[name]) >= _LEARNED_RESOLUTION[name]:
+                estimate = (self.controller.arm if name == LEARNED_ARM_PARAM
+                            else self.controller.balance)
+                estimate.seed(value)
+            return
         if name in GUARD_IDS:
             try:
                 guard = GuardConfig.from_params({name: value}, self.controller.guard.config)
@@ -235,6 +262,21 @@ class DaemonAssists:
         if self._texts.allow(key) is not None:
             self.notify(severity, text)
 
+    def _learned(self) -> dict[str, float]:
+        ctl = self.controller
+        return {LEARNED_ARM_PARAM: ctl.arm.arm_m, LEARNED_BALANCE_PARAM: ctl.balance.balance}
+
+    def _keep_learned(self, now_s: float) -> None:
+        """What was learned in flight to its parameter (and so to the parameter file), when
+        learning is on and it moved since it was kept."""
+        self._learned_saved_s = now_s
+        if self.set_param is None or self.controller.arm.time_constant_s <= 0.0:
+            return
+        for name, value in self._learned().items():
+            if abs(value - self._learned_kept[name]) >= _LEARNED_RESOLUTION[name]:
+                self._learned_kept[name] = value
+                self.set_param(name, round(value, 4))
+
     def _sync_param(self) -> None:
         if self.set_param is not None:
             self.set_param(MODE_PARAM, float(int(self.mode)))
@@ -258,6 +300,8 @@ class DaemonAssists:
                 self._sync_param()  # a stale-sensor drop or an oscillation trip
         self.last_depth_target_m = out.depth_target_m
         self.last_heading_target_rad = out.heading_target_rad
+        if now_s - self._learned_saved_s >= _LEARNED_SAVE_S or (self._engaged and not engaged):
+            self._keep_learned(now_s)
         self._engaged = engaged
         if not engaged:
             self.feedback = NO_SATURATION
@@ -267,7 +311,8 @@ class DaemonAssists:
             return allocator.allocate(pilot)
         part, prio = split_for_allocation(out.mode, pilot, out.tau_correction)
         alloc = allocator.allocate_priority(part, prio)
-        self.feedback = SaturationFeedback.from_priority_allocation(alloc, part, self.owners)
+        self.feedback = SaturationFeedback.from_priority_allocation(alloc, part, self.owners,
+                                                                   self.yaw_row)
         return alloc
 
     def telemetry(self) -> list[Any]:
@@ -297,6 +342,10 @@ class DaemonAssists:
             "arm": {"learning": self.controller.arm.time_constant_s > 0.0,
                     "height_error_m": self.controller.arm.arm_m,
                     "samples": self.controller.arm.samples},
+            # the reverse thrust's relative error in yaw, learned in flight (same module)
+            "yaw_balance": {"learning": self.controller.balance.time_constant_s > 0.0,
+                            "reverse_error": self.controller.balance.balance,
+                            "samples": self.controller.balance.samples},
         }
 
     def guard_status(self, now_s: float) -> dict[str, Any]:

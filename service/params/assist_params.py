@@ -4,12 +4,18 @@
 from __future__ import annotations
 
 from service.assist import GUARD_PARAMS, PARAM_IDS, AssistGains, AssistMode, GuardConfig
+from service.assist.coupling import BALANCE_MAX
 from service.params.effect import Effect
 from service.params.registry import ParamSpec
 
-__all__ = ["GAIN_IDS", "GUARD_IDS", "MODE_PARAM", "assist_param_specs", "is_assist_param"]
+__all__ = ["GAIN_IDS", "GUARD_IDS", "LEARNED_ARM_PARAM", "LEARNED_BALANCE_PARAM",
+           "LEARNED_IDS", "MODE_PARAM", "assist_param_specs", "is_assist_param"]
 
 MODE_PARAM = "AS_MODE"
+# What the assists learned in flight (service.assist.coupling), kept for the next flight
+LEARNED_ARM_PARAM = "AS_LRN_ARM"
+LEARNED_BALANCE_PARAM = "AS_LRN_BAL"
+LEARNED_IDS = frozenset((LEARNED_ARM_PARAM, LEARNED_BALANCE_PARAM))
 GAIN_IDS = frozenset(PARAM_IDS.values())
 GUARD_IDS = frozenset(p.param_id for p in GUARD_PARAMS.values())
 
@@ -62,8 +68,9 @@ _MEANINGS: dict[str, str] = {
 
 
 def assist_param_specs() -> list[ParamSpec]:
-    """``AS_MODE``, every gain of :class:`AssistGains` (range 0 .. 10 × the default) and every
-    threshold of :class:`GuardConfig` (its declared range)."""
+    """``AS_MODE``, every gain of :class:`AssistGains` (range 0 .. 10 × the default), what the
+    assists learned in flight (``AS_LRN_*``) and every threshold of :class:`GuardConfig` (its
+    declared range)."""
     specs = [ParamSpec(MODE_PARAM, int(AssistMode.MANUAL), 0, 19,
                        "Pilot assist mode (ArduSub's numbers): 19 manual, 0 stabilize, "
                        "2 depth hold", choices={int(m): m.label.lower() for m in AssistMode},
@@ -71,6 +78,15 @@ def assist_param_specs() -> list[ParamSpec]:
     for param_id, value in AssistGains().params().items():
         specs.append(ParamSpec(param_id, value, 0.0, max(10.0 * value, 1.0),
                                gain_meaning(param_id), effect=Effect.ASSIST))
+    specs.append(ParamSpec(LEARNED_ARM_PARAM, 0.0, -BALANCE_MAX, BALANCE_MAX,
+                           "Roll and pitch: the horizontal thrusters' height error learned in "
+                           "flight (positive: lower than the vehicle file says), kept for the "
+                           "next flight; 0 forgets it, m", effect=Effect.ASSIST))
+    specs.append(ParamSpec(LEARNED_BALANCE_PARAM, 0.0, -BALANCE_MAX, BALANCE_MAX,
+                           "Heading: the horizontals' reverse thrust error learned in flight "
+                           "(positive: stronger in reverse than the vehicle file's curve), "
+                           "kept for the next flight; 0 forgets it, fraction",
+                           effect=Effect.ASSIST))
     defaults = GuardConfig().params()
     for guard in GUARD_PARAMS.values():
         specs.append(ParamSpec(guard.param_id, defaults[guard.param_id], guard.min_value,
@@ -88,4 +104,4 @@ def gain_meaning(param_id: str) -> str:
 
 def is_assist_param(name: str) -> bool:
     """Whether parameter ``name`` belongs to the assists."""
-    return name == MODE_PARAM or name in GAIN_IDS or name in GUARD_IDS
+    return name == MODE_PARAM or name in GAIN_IDS or name in GUARD_IDS or name in LEARNED_IDS

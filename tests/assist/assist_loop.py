@@ -193,6 +193,7 @@ class ClosedLoop:
         # subsystem cannot take the depth loop's authority.
         self.allocator = Allocator(self.vehicle, Feasibility.EXACT, compensate_coupling=True)
         self.owners = subsystem_of_dof(self.vehicle)
+        self.yaw_row = tuple(float(n) for n in self.vehicle.B[5])
         self.priority = priority
         self.mapper = PilotMapper(PilotConfig(gain=GainConfig(default=pilot_gain)))
         self.estimate = VehicleEstimate(SensingConfig())
@@ -268,11 +269,12 @@ class ClosedLoop:
         if self.priority:
             part, prio = split_for_allocation(out.mode, pilot, out.tau_correction)
             alloc = self.allocator.allocate_priority(part, prio)
-            self.feedback = SaturationFeedback.from_priority_allocation(alloc, part, self.owners)
+            self.feedback = SaturationFeedback.from_priority_allocation(alloc, part, self.owners,
+                                                                       self.yaw_row)
         else:
             alloc = self.allocator.allocate([p + c for p, c in
                                              zip(pilot, out.tau_correction, strict=True)])
-            self.feedback = SaturationFeedback.from_allocation(alloc)
+            self.feedback = SaturationFeedback.from_allocation(alloc, self.yaw_row)
         for channel, pwm in zip(self._channels, alloc.pwm_list(), strict=True):
             self.sim.commands.set(channel, float(pwm), now)
         self.sim.advance(self.steps_per_cycle)

@@ -1,5 +1,6 @@
-"""The horizontals' height error learned in flight (service.assist.coupling): the estimator on
-synthetic samples, then in the closed loop on a plant whose arm is not the vehicle file's."""
+"""What the assists learn in flight (service.assist.coupling): the horizontals' height error and
+the reverse thrust's error in yaw, each estimator on synthetic samples, then in the closed loop
+on a plant that is not the vehicle file's."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from service.assist import AssistGains, AssistMode
-from service.assist.coupling import ArmEstimate
+from service.assist.coupling import BALANCE_MAX, ArmEstimate, YawBalance
 from tests.assist.manoeuvres import full_forward, surge_and_sway
 from tests.assist.plant_family import case_named
 
@@ -112,3 +113,64 @@ def test_where_the_file_is_right_learning_does_no_harm() -> None:
     assert abs(loop.assist.arm.arm_m) < 0.015
     second = surge_and_sway(loop)
     assert second["surge_sway_roll_deg"] < first["surge_sway_roll_deg"]
+
+
+def _balance_samples(est: YawBalance, balance: float, trim_n: float, n: int,
+                     rng: np.random.Generator, *, noise_nm: float = 0.2) -> None:
+    """Steady heading samples of thrusters ``balance`` stronger in reverse than the file: the
+    loop supplies the trim less that error's moment, for a random planned reverse moment S."""
+    for _ in range(n):
+        s = rng.uniform(-6.0, 6.0)
+        est.observe(DT, s, trim_n - balance * s + rng.normal(0.0, noise_nm))
+
+
+@settings(max_examples=40, deadline=None)
+@given(balance=st.floats(-0.4, 0.4), trim_n=st.floats(-2.0, 2.0), seed=st.integers(0, 2**16))
+def test_the_balance_converges_and_keeps_the_yaw_trim_apart(balance: float, trim_n: float,
+                                                            seed: int) -> None:
+    est = YawBalance(time_constant_s=30.0)
+    _balance_samples(est, balance, trim_n, 500, np.random.default_rng(seed))
+    assert est.balance == pytest.approx(balance, abs=0.015)
+    assert est.feed_forward(4.0) == pytest.approx(-est.balance * 4.0)
+    assert est.samples == 500
+
+
+def test_a_yaw_trim_alone_is_no_balance_and_the_balance_is_bounded_seeded_and_off() -> None:
+    est = YawBalance(time_constant_s=30.0)
+    for _ in range(3000):  # a minute's hover with a tether's 1.5 N·m in yaw, S below 1 N·m
+        est.observe(DT, 0.4, 1.5)
+    assert est.balance == 0.0
+    _balance_samples(est, 0.9, 0.0, 2000, np.random.default_rng(5))
+    assert est.balance == pytest.approx(BALANCE_MAX)
+    est.seed(0.29)  # an earlier flight's
+    assert est.balance == pytest.approx(0.29)
+    est.seed(-3.0)
+    assert est.balance == -BALANCE_MAX
+    est.seed(float("nan"))  # never from garbage
+    assert est.balance == -BALANCE_MAX
+    est.configure(0.0)  # learning off: forgotten, nothing fed forward
+    assert est.balance == 0.0 and est.feed_forward(5.0) == 0.0
+    assert est.observe(DT, 5.0, -2.0) == 0.0 and est.samples == 0
+
+
+def test_sitls_vehicle_teaches_its_reverse_thrust_and_the_next_diagonal_holds_its_heading(
+        ) -> None:
+    """SITL's thrusters push as hard in reverse as forward, the file's T200s 22 % less: full
+    surge and sway turns the vehicle about 9° the first time. What that flight teaches holds
+    the second within 1°; without learning the second turns as far as the first."""
+    drifts = {}
+    for learn_s in (30.0, 0.0):
+        loop = case_named("sitl_ekf").loop(dataclasses.replace(AssistGains(),
+                                                               arm_learn_s=learn_s),
+                                           pilot_gain=0.5)
+        first = surge_and_sway(loop)
+        loop.run(3.0)
+        second = surge_and_sway(loop)
+        assert first["left_mode"] == second["left_mode"] == 0.0
+        drifts[learn_s] = (first["surge_sway_heading_drift_deg"],
+                           second["surge_sway_heading_drift_deg"])
+        if learn_s:
+            assert 0.3 <= loop.assist.balance.balance <= BALANCE_MAX
+    assert drifts[30.0][0] > 5.0
+    assert drifts[30.0][1] <= 1.0
+    assert drifts[0.0][1] > 5.0

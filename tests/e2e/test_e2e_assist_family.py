@@ -14,10 +14,16 @@ these sensors is 3.5°, §6).
 Members: mass and added mass ×2, inertia ×3, thrust per PWM ×0.5 (the plant's `plant:`
 section), 50 ms of latency on every datagram each way (the memory network's), ArduPilot SITL's
 vectored vehicle under the standard file, and SITL's vectored_6dof under the Heavy's.
+
+SITL's vehicle also flies twice with one parameter file: what its first diagonal flight taught
+the assists (its thrusters push harder in reverse than the file's T200s; the horizontals' arm)
+is kept in ``AS_LRN_*`` and holds the heading of the second flight, after a restart.
 """
 
 from __future__ import annotations
 
+import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -71,18 +77,23 @@ def _sim_file(tmp_path: Path, base: Path, plant: dict[str, float]) -> Path:
     return path
 
 
-def _start(member: dict[str, Any], tmp_path: Path) -> SimStack:
+def _start(member: dict[str, Any], tmp_path: Path, params_file: Path | None = None,
+           stack_dir: str = "stack") -> SimStack:
     base = member.get("sim_file", DEFAULT_SIM_CONFIG)
     plant_vehicle = member.get("plant_vehicle", VEHICLE_FILE)
     daemon_vehicle = member.get("daemon_vehicle", VEHICLE_FILE)
+    # the shipped pilot gain (0.5), at which docs/assist.md states the targets
+    overrides: dict[str, Any] = {"vehicle": str(daemon_vehicle),
+                                 "pilot": {"gain": {"default": 0.5}}}
+    if params_file is not None:
+        overrides["parameters"] = {"file": str(params_file)}
     options = StackOptions(
         vehicle_path=plant_vehicle, sim_config_path=_sim_file(tmp_path, base,
                                                               member.get("plant", {})),
-        sim_telemetry_rate_hz=50.0,
-        # the shipped pilot gain (0.5), at which docs/assist.md states the targets
-        daemon_overrides={"vehicle": str(daemon_vehicle), "pilot": {"gain": {"default": 0.5}}},
+        sim_telemetry_rate_hz=50.0, daemon_overrides=overrides,
         sim_params=member.get("sim_params", {}))
-    return SimStack(options, tmp_path / "stack", latency_s=member.get("latency_s", 0.0)).start()
+    return SimStack(options, tmp_path / stack_dir,
+                    latency_s=member.get("latency_s", 0.0)).start()
 
 
 def _saturated(flight: Flight, vehicle_bounds: tuple[float, float]) -> int:
@@ -141,3 +152,55 @@ def test_the_assists_hold_through_the_daemon_on_a_plant_they_were_not_tuned_on(
         assert status["assist"]["mode"] == "STABILIZE"  # never dropped to MANUAL
     finally:
         stack.stop()
+
+
+def _diagonal_flight(stack: SimStack) -> tuple[float, dict[str, Any]]:
+    """Armed, STABILIZE, 6 s of full surge and sway: the heading's largest drift (deg) from
+    where it was held, and the status after."""
+    assert stack.daemon is not None
+    n = stack.daemon.vehicle.n_thrusters
+    gcs = stack.peer(system=255, component=190, remote=stack.gcs_address)
+    gcs.send(gcs.mav.heartbeat_encode(6, 8, 0, 0, 4))
+    stack.wait_preflight()
+    arm(gcs)
+    fly(gcs, n, NEUTRAL, 1.0)
+    for _ in range(20):  # the attitude stream arrives once the daemon has asked for it
+        result, texts = set_mode(gcs, STABILIZE)
+        if result == 0:
+            break
+    assert result == 0, texts
+    held = fly(gcs, n, NEUTRAL, 3.0).states[-1].eta[5]
+    run = fly(gcs, n, (1000, 1000, 500, 0), 6.0)
+    drift = max(abs(math.remainder(s.eta[5] - held, math.tau)) for s in run.states)
+    fly(gcs, n, NEUTRAL, 1.0)
+    arm(gcs, False)  # the assists disengage: what they learned goes to its parameters
+    fly(gcs, n, NEUTRAL, 0.5)
+    return math.degrees(drift), stack.status()
+
+
+def test_what_the_assists_learned_holds_the_next_flight_after_a_restart(tmp_path: Path) -> None:
+    params = tmp_path / "params.json"
+    first = _start(MEMBERS["sitl"], tmp_path, params, "first")
+    try:
+        kick, status = _diagonal_flight(first)
+    finally:
+        first.stop()
+    learned = status["assist"]["yaw_balance"]["reverse_error"]
+    arm_m = status["assist"]["arm"]["height_error_m"]
+    saved = json.loads(params.read_text())
+    # SITL's thrusters push 29 % harder in reverse than the file's T200s (51.5 against
+    # 39.9 N); the forward branch differs too, so the learned error is what the yaw shows
+    assert 0.2 <= learned <= 0.5
+    assert saved["AS_LRN_BAL"] == pytest.approx(learned, abs=0.002)
+    assert saved["AS_LRN_ARM"] == pytest.approx(arm_m, abs=0.0005)
+    second = _start(MEMBERS["sitl"], tmp_path, params, "second")
+    try:
+        seeded = second.status()["assist"]["yaw_balance"]["reverse_error"]
+        drift, _ = _diagonal_flight(second)
+    finally:
+        second.stop()
+    print(f"sitl: first diagonal {kick:.2f} deg (learned {learned:+.3f}, arm {arm_m:+.4f} m), "
+          f"after the restart {drift:.2f} deg")
+    assert seeded == pytest.approx(saved["AS_LRN_BAL"], abs=1e-4)
+    assert kick >= 4.0  # the imbalance is there: the first flight could not know it
+    assert drift <= 1.5, (kick, drift, learned)
