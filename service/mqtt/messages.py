@@ -163,8 +163,35 @@ def params_payload(registry: ParameterRegistry) -> bytes:
 def to_json_bytes(obj: object) -> bytes:
     """Compact UTF-8 JSON of ``obj``. Numpy arrays and scalars, enums and objects with a
     ``to_json_dict()`` method are converted; NaN and inf become null. TypeError (not
-    serialisable) or ValueError (nested deeper than 32) otherwise."""
+    serialisable) or ValueError (nested deeper than 32) otherwise.
+
+    Plain data (str keys; str, int, finite float, bool, None values) goes straight to the C
+    encoder, which gives the same text: the conversion walk, several times the encoder's cost
+    for the parameter table, runs only when the encoder refuses (NaN, an array, an enum, a
+    depth it cannot check)."""
+    if _plain(obj, 0):
+        try:
+            return json.dumps(obj, separators=(",", ":"), allow_nan=False).encode()
+        except ValueError:  # NaN or inf: the walk turns them into null
+            pass
     return json.dumps(_jsonable(obj, 0), separators=(",", ":"), allow_nan=False).encode()
+
+
+_PLAIN_LEAVES = (str, int, float, type(None))
+
+
+def _plain(obj: object, depth: int) -> bool:
+    """Whether ``obj`` is dicts with str keys and lists of str, int, float, bool or None only,
+    no deeper than the walk allows (so the C encoder writes what the walk would)."""
+    if type(obj) in _PLAIN_LEAVES or type(obj) is bool:
+        return True
+    if depth >= _MAX_JSON_DEPTH:
+        return False
+    if type(obj) is dict:
+        return all(type(k) is str and _plain(v, depth + 1) for k, v in obj.items())
+    if type(obj) is list:
+        return all(_plain(v, depth + 1) for v in obj)
+    return False
 
 
 def _request_id(raw: object) -> str | int | None:

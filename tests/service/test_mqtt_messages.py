@@ -8,7 +8,10 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
+from service.mqtt import messages
 from service.mqtt.messages import (
     MqttTopics,
     apply_tuning_request,
@@ -69,6 +72,22 @@ def test_json_conversion() -> None:
         deep = [deep]
     with pytest.raises(ValueError, match="deeply"):
         to_json_bytes(deep)
+
+
+_LEAVES = st.none() | st.booleans() | st.integers(-2**70, 2**70) | st.text(max_size=8) | \
+    st.floats(allow_nan=True, allow_infinity=True) | st.builds(np.float64, st.floats())
+_TREES = st.recursive(_LEAVES, lambda inner: st.lists(inner, max_size=4) | st.dictionaries(
+    st.text(max_size=6), inner, max_size=4), max_leaves=30)
+
+
+@settings(max_examples=300, deadline=None)
+@given(data=_TREES)
+def test_plain_data_goes_straight_to_the_encoder_with_the_walks_text(data: object) -> None:
+    """The encoder's shortcut writes exactly what the conversion walk writes (NaN and inf as
+    null, numpy scalars as numbers), for any tree of lists, str-keyed dicts and leaves."""
+    walked = json.dumps(messages._jsonable(data, 0), separators=(",", ":"),
+                        allow_nan=False).encode()
+    assert to_json_bytes(data) == walked
 
 
 def test_params_payload() -> None:
