@@ -20,10 +20,10 @@ relays, input hold, ...) is counted only.
 from __future__ import annotations
 
 import enum
+import math
+import struct
 from collections import Counter
 from collections.abc import Callable
-
-import numpy as np
 
 __all__ = [
     "DEFAULT_BUTTONS",
@@ -125,11 +125,18 @@ _TRIM_STEPS = {ButtonFunction.TRIM_ROLL_INC: (1, 0), ButtonFunction.TRIM_ROLL_DE
 _RPY_CENTER = 1500
 _OUT_MIN, _OUT_MAX = 1100, 1900
 _TRIM_STEP, _TRIM_LIMIT = 10, 200
+_FLOAT32 = struct.Struct("<f")
+_FLOAT32_PACK, _FLOAT32_UNPACK = _FLOAT32.pack, _FLOAT32.unpack
 
 
 def float32(value: float) -> float:
-    """``value`` rounded to the nearest float32 (the C++ computes in float)."""
-    return float(np.float32(value))
+    """``value`` rounded to the nearest float32 (the C++ computes in float); ±inf beyond."""
+    # a float32 round trip through struct rounds as numpy.float32 does, at a fifth of its cost
+    try:
+        rounded: float = _FLOAT32_UNPACK(_FLOAT32_PACK(value))[0]
+    except OverflowError:
+        return math.copysign(math.inf, value)
+    return rounded
 
 
 def _constrain_int16(value: float) -> int:

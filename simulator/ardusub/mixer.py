@@ -20,6 +20,7 @@ attitude controllers; the simulator mixes them as MANUAL.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -58,42 +59,39 @@ class PilotInputs:
     lateral: float = 0.0
 
 
-def _clamp1(value: float) -> float:
-    return min(max(value, -1.0), 1.0)
+# MOT_n_DIRECTION by motor index, formatted once (the mixer runs every physics step)
+_DIRECTION_NAMES = tuple(f"MOT_{k}_DIRECTION" for k in range(1, 9))
 
 
-def _f32_sum(terms: Sequence[float]) -> float:
-    total = 0.0
-    for term in terms:
-        total = float32(total + float32(term))
-    return total
+def _f32_sum(a: float, b: float, c: float) -> float:
+    """((a + b) + c) in float32, for float32 terms: 0.0 + a is exact, so two roundings."""
+    return float32(float32((0.0 + a) + b) + c)
 
 
-def _vectored(inputs: PilotInputs, factors: Sequence[Sequence[float]],
-              coupling_k: float) -> list[float]:
-    throttle = inputs.throttle
-    limit = max(0.0, float32(1.0 - float32(coupling_k * abs(throttle))))
+def _vectored(inputs: Sequence[float], raw_throttle: float,
+              factors: Sequence[Sequence[float]], coupling_k: float) -> list[float]:
+    roll, pitch, yaw, throttle, forward, lateral = inputs
+    limit = max(0.0, float32(1.0 - float32(coupling_k * abs(raw_throttle))))
     out = []
-    for i, (f_r, f_p, f_y, f_t, f_f, f_l) in enumerate(factors):
-        rpy = _f32_sum((inputs.roll * f_r, inputs.pitch * f_p, inputs.yaw * f_y))
-        forward = inputs.forward
-        direction = _COUPLING_DIRECTION[i]
-        if forward != 0.0 and direction != 0 and (forward < 0) == (direction < 0):
-            forward = min(max(forward, -limit), limit)
-        linear = _f32_sum((throttle * f_t, forward * f_f, inputs.lateral * f_l))
+    for (f_r, f_p, f_y, f_t, f_f, f_l), direction in zip(factors, _COUPLING_DIRECTION,
+                                                         strict=False):
+        f_fwd = forward
+        if f_fwd != 0.0 and direction != 0 and (f_fwd < 0) == (direction < 0):
+            f_fwd = min(max(f_fwd, -limit), limit)
+        rpy = _f32_sum(roll * f_r, pitch * f_p, yaw * f_y)
+        linear = _f32_sum(throttle * f_t, f_fwd * f_f, lateral * f_l)
         out.append(float32(rpy + linear))
     return out
 
 
-def _vectored_6dof(inputs: PilotInputs, factors: Sequence[Sequence[float]]) -> list[float]:
-    rpt = [_f32_sum((inputs.roll * f[0], inputs.pitch * f[1], inputs.throttle * f[3]))
-           for f in factors]
-    yfl = [_f32_sum((inputs.yaw * f[2], inputs.forward * f[4], inputs.lateral * f[5]))
-           for f in factors]
-    rpt_max = max([1.0, *(abs(v) for v in rpt)])
-    yfl_max = max([1.0, *(abs(v) for v in yfl)])
-    return [float32(float32(a / rpt_max) + float32(b / yfl_max)) for a, b in zip(rpt, yfl,
-                                                                                  strict=True)]
+def _vectored_6dof(inputs: Sequence[float], factors: Sequence[Sequence[float]]) -> list[float]:
+    roll, pitch, yaw, throttle, forward, lateral = inputs
+    rpt = [_f32_sum(roll * f[0], pitch * f[1], throttle * f[3]) for f in factors]
+    yfl = [_f32_sum(yaw * f[2], forward * f[4], lateral * f[5]) for f in factors]
+    rpt_max = max(1.0, *(abs(v) for v in rpt))
+    yfl_max = max(1.0, *(abs(v) for v in yfl))
+    return [float32(float32(a / rpt_max) + float32(b / yfl_max))
+            for a, b in zip(rpt, yfl, strict=True)]
 
 
 def mix_motors(inputs: PilotInputs | None, param: Callable[[str], float],
@@ -104,18 +102,37 @@ def mix_motors(inputs: PilotInputs | None, param: Callable[[str], float],
         return [NEUTRAL_US] * 8
     if inputs is None:
         return [NEUTRAL_US] * len(factors)
-    yaw_scale = param("ACRO_YAW_P") / _ACRO_YAW_P_DEFAULT
-    scaled = PilotInputs(inputs.roll, inputs.pitch, float32(inputs.yaw * yaw_scale),
-                         inputs.throttle, inputs.forward, inputs.lateral)
+    coupling_k = param("MOT_FV_CPLNG_K") if frame == FRAME_VECTORED else 0.0
+    directions = tuple(param(name) for name in _DIRECTION_NAMES[:len(factors)])
+    return list(_mix(inputs, frame, param("ACRO_YAW_P"), coupling_k, int(param("MOT_PWM_MIN")),
+                     int(param("MOT_PWM_MAX")), directions))
+
+
+# A pure function of its arguments: the sticks change at the ground station's rate, the mix
+# runs at the physics rate, so most mixes repeat the one before.
+@functools.lru_cache(maxsize=256)
+def _mix(inputs: PilotInputs, frame: int, acro_yaw_p: float, coupling_k: float, pwm_min: int,
+         pwm_max: int, directions: tuple[float, ...]) -> tuple[int, ...]:
+    up, down = pwm_max - NEUTRAL_US, NEUTRAL_US - pwm_min
+    out = []
+    for value in _thrusts(inputs, frame, acro_yaw_p, coupling_k, directions):
+        pwm = int(float32(NEUTRAL_US + float32(value * (up if value > 0 else down))))
+        out.append(min(max(pwm, pwm_min), pwm_max))
+    return tuple(out)
+
+
+def _thrusts(inputs: PilotInputs, frame: int, acro_yaw_p: float, coupling_k: float,
+             directions: Sequence[float]) -> list[float]:
+    """Each motor's output in [-1, 1], times its direction (float32 values)."""
+    factors = _FACTORS[frame]
+    yaw_scale = acro_yaw_p / _ACRO_YAW_P_DEFAULT
+    # Every factor is -1, 0 or 1, so a float32 input times one is float32 already: rounding
+    # each input once is rounding each product, and clamping commutes with the rounding.
+    scaled = (float32(inputs.roll), float32(inputs.pitch), float32(inputs.yaw * yaw_scale),
+              float32(inputs.throttle), float32(inputs.forward), float32(inputs.lateral))
     if frame == FRAME_VECTORED:
-        thrust = _vectored(scaled, factors, param("MOT_FV_CPLNG_K"))
+        thrust = _vectored(scaled, inputs.throttle, factors, coupling_k)
     else:
         thrust = _vectored_6dof(scaled, factors)
-    pwm_min, pwm_max = int(param("MOT_PWM_MIN")), int(param("MOT_PWM_MAX"))
-    up, down = pwm_max - NEUTRAL_US, NEUTRAL_US - pwm_min
-    out = [NEUTRAL_US] * len(factors)
-    for i, value in enumerate(thrust):
-        value = _clamp1(float32(param(f"MOT_{i + 1}_DIRECTION") * value))
-        pwm = int(float32(NEUTRAL_US + float32(value * (up if value > 0 else down))))
-        out[i] = min(max(pwm, pwm_min), pwm_max)
-    return out
+    return [min(max(float32(direction * value), -1.0), 1.0)
+            for value, direction in zip(thrust, directions, strict=True)]

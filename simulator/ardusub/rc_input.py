@@ -24,6 +24,8 @@ RC_MIN_US, RC_TRIM_US, RC_MAX_US = 1100, 1500, 1900  # RCn_MIN/TRIM/MAX defaults
 _CONTROL_CHANNELS = 6  # pitch, roll, throttle, yaw, forward, lateral
 # RCn_DZ: Sub::init_rc_in gives the control channels a dead zone, yaw a wider one
 _DEAD_ZONES = {1: 30, 2: 30, 3: 30, 4: 40, 5: 30, 6: 30}
+# norm_input's divisors, (float)(trim - min) and (float)(max - trim)
+_SPAN_DOWN, _SPAN_UP = float32(RC_TRIM_US - RC_MIN_US), float32(RC_MAX_US - RC_TRIM_US)
 
 
 class RcReceiver(enum.Enum):
@@ -72,11 +74,14 @@ class RcInputs:
     def update(self, now_s: float, timeout_s: float) -> None:
         """One loop of ArduSub: every channel takes its override, its receiver or keeps."""
         receiver = self.receiver.value_us
-        for ch in range(1, RC_INPUTS + 1):
-            if self.has_override(ch, now_s, timeout_s):
-                self._radio_in_us[ch - 1] = self._override_us[ch - 1]
+        radio_in, override_at_s = self._radio_in_us, self._override_at_s
+        # has_override, written out: this runs every physics step
+        for i, override in enumerate(self._override_us):
+            if override != 0 and (timeout_s < 0.0 or (
+                    timeout_s != 0.0 and now_s - override_at_s[i] < timeout_s)):
+                radio_in[i] = override
             elif receiver is not None:
-                self._radio_in_us[ch - 1] = receiver
+                radio_in[i] = receiver
 
     def radio_in(self, channel: int) -> int:
         """The channel's current input (µs; 0 = no pulse)."""
@@ -101,8 +106,6 @@ class RcInputs:
         radio_in = self.radio_in(channel)
         if radio_in == 0:
             return 0.0
-        if radio_in < RC_TRIM_US:
-            value = float32((radio_in - RC_TRIM_US) / float32(RC_TRIM_US - RC_MIN_US))
-        else:
-            value = float32((radio_in - RC_TRIM_US) / float32(RC_MAX_US - RC_TRIM_US))
+        span = _SPAN_DOWN if radio_in < RC_TRIM_US else _SPAN_UP
+        value = float32((radio_in - RC_TRIM_US) / span)
         return min(max(value, -1.0), 1.0)

@@ -19,6 +19,7 @@ A value of 0 is no pulse. Times are simulation seconds.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Sequence
 
@@ -45,6 +46,14 @@ def passthrough_source(output: int, function: int) -> tuple[int, bool] | None:
     return None
 
 
+@functools.lru_cache(maxsize=16)
+def _routes(functions: tuple[int, ...]) -> tuple[tuple[tuple[int, bool] | None, int | None], ...]:
+    """(passthrough source, motor) of each output for its function: a pure table, cached
+    because the functions rarely change and the outputs run every physics step."""
+    return tuple((passthrough_source(n, f), motor_of_function(f))
+                 for n, f in enumerate(functions, start=1))
+
+
 class ServoOutputs:
     """The 16 outputs of one boot (1-based output numbers)."""
 
@@ -69,18 +78,14 @@ class ServoOutputs:
             self._output_us[output - 1] = int(pwm_us)
         self._ignore_rc[output - 1] = True
 
-    def update(self, now_s: float, function: Callable[[int], int], rc: RcInputs,
+    def update(self, now_s: float, functions: Sequence[int], rc: RcInputs,
                motors_us: Sequence[int], param: Callable[[str], float]) -> None:
-        """One output loop: ``function(n)`` is SERVOn_FUNCTION, ``motors_us`` the mixer's."""
-        for n in range(1, SERVO_OUTPUTS + 1):
-            f = function(n)
-            source = passthrough_source(n, f)
+        """One output loop: ``functions`` are SERVO1..16_FUNCTION, ``motors_us`` the mixer's."""
+        for i, (source, motor) in enumerate(_routes(tuple(functions))):
             if source is not None:
-                self._pass_through(n, rc, *source, param)
-                continue
-            motor = motor_of_function(f)
-            if motor is not None and not self.held(n, now_s):
-                self._output_us[n - 1] = motors_us[motor - 1] if motor <= len(motors_us) else 0
+                self._pass_through(i + 1, rc, *source, param)
+            elif motor is not None and not now_s < self._hold_until_s[i]:
+                self._output_us[i] = motors_us[motor - 1] if motor <= len(motors_us) else 0
 
     def _pass_through(self, n: int, rc: RcInputs, channel: int, scaled: bool,
                       param: Callable[[str], float]) -> None:

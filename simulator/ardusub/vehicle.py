@@ -61,6 +61,7 @@ _MODE_OF_BUTTON = {
     ButtonFunction.MODE_SURFTRAK: ArduSubMode.SURFTRAK,
 }
 _FS_PILOT_DISARM = 2
+_SERVO_FUNCTION_NAMES = tuple(f"SERVO{n}_FUNCTION" for n in range(1, SERVO_OUTPUTS + 1))
 
 
 @dataclass
@@ -85,6 +86,7 @@ class ArduSubVehicle:
                  armed: bool = False, script: ScriptModel | None = None) -> None:
         """``send`` publishes a message (STATUSTEXT) to every peer; nothing is sent here."""
         self.params = params
+        self._in_force = params.in_force_values  # a live view: the output loop reads it
         self.ids = IdNames() if ids is None else ids
         self.receiver = receiver
         self.script = script
@@ -108,7 +110,7 @@ class ArduSubVehicle:
         self.update(now_s)
 
     def _p(self, name: str) -> float:
-        return self.params.in_force(name)
+        return self._in_force[name]
 
     def _say(self, text: str, severity: int = mavlink2.MAV_SEVERITY_INFO) -> None:
         for msg in statustext(text, severity):
@@ -233,7 +235,8 @@ class ArduSubVehicle:
 
     def update(self, now_s: float) -> None:
         """One loop of ArduSub at simulation time ``now_s``."""
-        self.rc.update(now_s, self._p("RC_OVERRIDE_TIME"))
+        p = self._in_force
+        self.rc.update(now_s, p["RC_OVERRIDE_TIME"])
         self._check_pilot_input(now_s)
         if self.script is not None:
             self.script.update(now_s, self.servos)
@@ -242,9 +245,9 @@ class ArduSubVehicle:
             norm = self.rc.norm_input
             inputs = PilotInputs(roll=norm(2), pitch=norm(1), yaw=norm(4), throttle=norm(3),
                                  forward=norm(5), lateral=norm(6))
-        self._motors_us = mix_motors(inputs, self._p, int(self._p("FRAME_CONFIG")))
-        self.servos.update(now_s, lambda n: int(self._p(f"SERVO{n}_FUNCTION")), self.rc,
-                           self._motors_us, self._p)
+        self._motors_us = mix_motors(inputs, p.__getitem__, int(p["FRAME_CONFIG"]))
+        self.servos.update(now_s, [int(p[name]) for name in _SERVO_FUNCTION_NAMES], self.rc,
+                           self._motors_us, p.__getitem__)
 
     def _check_pilot_input(self, now_s: float) -> None:
         action = int(self._p("FS_PILOT_INPUT"))

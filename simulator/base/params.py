@@ -21,6 +21,7 @@ import math
 import struct
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
+from types import MappingProxyType
 
 from mavlink_bridge import mavlink2
 from simulator.base.errors import SimulatorError
@@ -107,6 +108,9 @@ class ParamStore:
         self._order: list[str] = [name for name in self._specs if name not in hidden]
         self._index = {name: i for i, name in enumerate(self._order)}
         self._boot: dict[str, float] = {}
+        # the value in use of every declared parameter, kept current by every write: the
+        # simulated autopilot reads dozens of them per physics step
+        self._in_force: dict[str, float] = {}
         self.boot()
 
     @staticmethod
@@ -153,8 +157,13 @@ class ParamStore:
             return None
         stored = convert_value(value, self._specs[name].type)
         if stored is not None:
-            self._values[name] = stored
+            self._store(name, stored)
         return stored
+
+    def _store(self, name: str, stored: float) -> None:
+        self._values[name] = stored
+        if name not in self._boot:
+            self._in_force[name] = stored
 
     # ---------------------------------------------------------------- the system's view
 
@@ -171,7 +180,7 @@ class ParamStore:
         spec = self._specs.get(name)
         if spec is None:
             raise ParamError(f"unknown parameter {name!r}")
-        self._values[name] = self._convert(spec, value)
+        self._store(name, self._convert(spec, value))
         return self._values[name]
 
     def show(self, names: Iterable[str]) -> None:
@@ -191,10 +200,17 @@ class ParamStore:
         """Take the values of the boot-time parameters that the system now runs with."""
         self._boot = {name: self._values[name] for name, spec in self._specs.items()
                       if spec.reboot_required}
+        self._in_force.clear()
+        self._in_force.update(self._values)
 
     def in_force(self, name: str) -> float:
         """The value in use: the value at boot for a boot-time parameter, else the stored one."""
-        return self._boot.get(name, self._values[name])
+        return self._in_force[name]
+
+    @property
+    def in_force_values(self) -> Mapping[str, float]:
+        """Every declared parameter's value in use, a read-only view that follows changes."""
+        return MappingProxyType(self._in_force)
 
     def pending_reboot(self) -> list[str]:
         """Boot-time parameters whose stored value differs from the one in force."""

@@ -6,9 +6,13 @@ default parameters; ardusub-companion.md §3), not computed here.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
+import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink2
 
 from mavlink_bridge import do_set_servo
@@ -19,6 +23,8 @@ from simulator.ardusub import (
     ardusub_param_specs,
     mix_motors,
 )
+from simulator.ardusub.joystick import float32
+from simulator.ardusub.mixer import _FACTORS, _thrusts
 from simulator.base.params import ParamStore
 from tests.simulator.sim_helpers import GcsPeer, servo_values, text_of
 
@@ -72,6 +78,75 @@ def test_mixer_alone_gives_the_measured_outputs() -> None:
     assert full[:4] == [1100, 1100, 1700, 1700] and full[4:] == [1300, 1300]
     store.set("MOT_3_DIRECTION", -1)
     assert mix_motors(PilotInputs(forward=0.3), p, 1)[2] == 1380  # reversed motor
+
+
+@given(st.floats(allow_nan=False, width=64))
+def test_float32_rounds_as_numpy_float32(value: float) -> None:
+    with np.errstate(over="ignore"):
+        expected = float(np.float32(value))
+    assert float32(value) == expected
+    assert math.copysign(1.0, float32(value)) == math.copysign(1.0, expected)
+
+
+def _oracle_mix(inputs: PilotInputs, store: ParamStore,
+                frame: int) -> tuple[list[float], list[int]]:
+    """The mix in numpy.float32 arithmetic (each operation rounded as the C++ does): each
+    motor's output in [-1, 1] and its PWM."""
+    f32 = np.float32
+    p = store.in_force
+    sticks = [f32(inputs.roll), f32(inputs.pitch),
+              f32(inputs.yaw * (p("ACRO_YAW_P") / 4.5)), f32(inputs.throttle),
+              f32(inputs.forward), f32(inputs.lateral)]
+    roll, pitch, yaw, throttle, forward, lateral = sticks
+    factors = [[f32(f) for f in row] for row in _FACTORS[frame]]
+    if frame == 1:
+        limit = max(f32(0.0), f32(1.0) - f32(p("MOT_FV_CPLNG_K")) * abs(f32(inputs.throttle)))
+        thrust = []
+        for i, f in enumerate(factors):
+            fwd = forward
+            if i < 4 and fwd != 0 and (fwd < 0) == (i < 2):  # the "rear" pair of the travel
+                fwd = min(max(fwd, -limit), limit)
+            thrust.append((roll * f[0] + pitch * f[1] + yaw * f[2])
+                          + (throttle * f[3] + fwd * f[4] + lateral * f[5]))
+    else:
+        rpt = [roll * f[0] + pitch * f[1] + throttle * f[3] for f in factors]
+        yfl = [yaw * f[2] + forward * f[4] + lateral * f[5] for f in factors]
+        rpt_max = max([f32(1.0), *(abs(v) for v in rpt)])
+        yfl_max = max([f32(1.0), *(abs(v) for v in yfl)])
+        thrust = [a / rpt_max + b / yfl_max for a, b in zip(rpt, yfl, strict=True)]
+    pwm_min, pwm_max = int(p("MOT_PWM_MIN")), int(p("MOT_PWM_MAX"))
+    outputs, pwms = [], []
+    for i, value in enumerate(thrust):
+        v = min(max(f32(p(f"MOT_{i + 1}_DIRECTION")) * value, f32(-1.0)), f32(1.0))
+        span = f32(pwm_max - 1500 if v > 0 else 1500 - pwm_min)
+        outputs.append(float(v))
+        pwms.append(min(max(int(f32(1500) + v * span), pwm_min), pwm_max))
+    return outputs, pwms
+
+
+_STICK = st.floats(-1.2, 1.2) | st.sampled_from([0.0, -0.0, 1.0, -1.0, 1e-50, -1e-50])
+
+
+@settings(max_examples=300, deadline=None)
+@given(sticks=st.tuples(*[_STICK] * 6), frame=st.sampled_from([1, 2]),
+       acro_yaw_p=st.floats(0.0, 10.0), coupling_k=st.floats(0.0, 2.0),
+       pwm_min=st.integers(1000, 1499), pwm_max=st.integers(1501, 2000),
+       directions=st.lists(st.sampled_from([1, -1, 0, 3]), min_size=8, max_size=8))
+def test_mixer_rounds_every_operation_to_float32(
+        sticks: tuple[float, ...], frame: int, acro_yaw_p: float, coupling_k: float,
+        pwm_min: int, pwm_max: int, directions: list[int]) -> None:
+    store = ParamStore(ardusub_param_specs())
+    for name, value in [("ACRO_YAW_P", acro_yaw_p), ("MOT_FV_CPLNG_K", coupling_k),
+                        ("MOT_PWM_MIN", pwm_min), ("MOT_PWM_MAX", pwm_max)]:
+        store.set(name, value)
+    for k, direction in enumerate(directions, start=1):
+        store.set(f"MOT_{k}_DIRECTION", direction)
+    inputs = PilotInputs(*sticks)
+    outputs, pwms = _oracle_mix(inputs, store, frame)
+    n = len(outputs)
+    assert _thrusts(inputs, frame, store.in_force("ACRO_YAW_P"), coupling_k if frame == 1 else 0.0,
+                    [float(d) for d in directions[:n]]) == outputs
+    assert mix_motors(inputs, store.in_force, frame) == pwms
 
 
 async def test_disarmed_motors_sit_at_neutral(start_sim: Any) -> None:

@@ -69,6 +69,19 @@ def test_boot_time_parameters_take_effect_at_boot() -> None:
     assert store.in_force("A_INT") == 5.0  # not a boot-time parameter: at once
 
 
+def test_the_in_force_view_follows_sets_presets_and_boots() -> None:
+    store = _store()
+    view = store.in_force_values
+    store.set("B_BOOT", 1)
+    store.preset("A_INT", 7)
+    assert view["B_BOOT"] == 0.0 and view["A_INT"] == 7.0
+    store.boot()
+    assert view["B_BOOT"] == 1.0
+    assert dict(view) == {name: store.in_force(name) for name in view}
+    with pytest.raises(TypeError):
+        view["A_INT"] = 3.0  # type: ignore[index]
+
+
 def test_bad_declarations_and_presets_are_refused() -> None:
     with pytest.raises(ParamError, match=r"1\.\.16"):
         ParamSpec("SEVENTEEN_CHARS_X", ParamType.INT8, 0)
