@@ -36,17 +36,19 @@ Because every gain is ``J`` times a rate, a heavier or lighter vehicle (the vehi
 ``dynamics``) gets the same closed loop: :func:`inertia_scale` gives the factor by which the
 reference vehicle's gains are multiplied.
 
-Pure Python (``cmath``): the margins are read off a logarithmic frequency sweep of the loop
-transfer, phase unwrapped, up to the control loop's Nyquist frequency.
+The margins are read off a logarithmic frequency sweep of the loop transfer (evaluated in one
+numpy pass), phase unwrapped, up to the control loop's Nyquist frequency.
 """
 
 from __future__ import annotations
 
-import cmath
 import dataclasses
 import functools
 import math
 from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
 
 from allocator import VehicleDynamics
 from service.assist.errors import AssistError
@@ -154,11 +156,18 @@ class Margins:
 def loop_transfer(plant: AxisPlant, timing: LoopTiming, kp: float, ki: float, kd: float,
                   w_rad_s: float) -> complex:
     """L(jω) = C(jω)·P(jω): controller, thrust lag, dead time and the axis."""
-    s = complex(0.0, w_rad_s)
+    return complex(_loop_transfer(plant, timing, kp, ki, kd, np.array([w_rad_s]))[0])
+
+
+def _loop_transfer(plant: AxisPlant, timing: LoopTiming, kp: float, ki: float, kd: float,
+                   w_rad_s: NDArray[np.float64]) -> NDArray[np.complex128]:
+    """:func:`loop_transfer` at every frequency of ``w_rad_s`` at once."""
+    s = 1j * w_rad_s
     controller = kp + ki / s + kd * s / (1.0 + timing.rate_filter_s * s)
     axis = 1.0 / (plant.inertia * s * s + plant.damping * s + plant.stiffness)
     lag = 1.0 / (1.0 + plant.lag_s * s)
-    return controller * axis * lag * cmath.exp(-s * timing.dead_time_s)
+    return np.asarray(controller * axis * lag * np.exp(-s * timing.dead_time_s),
+                      dtype=np.complex128)
 
 
 def loop_margins(plant: AxisPlant, timing: LoopTiming, kp: float, ki: float,
@@ -172,30 +181,31 @@ def loop_margins(plant: AxisPlant, timing: LoopTiming, kp: float, ki: float,
     w_lo = 1e-3
     w_hi = math.pi / timing.control_period_s
     ratio = (w_hi / w_lo) ** (1.0 / (_SWEEP_POINTS - 1))
+    w = w_lo * ratio ** np.arange(_SWEEP_POINTS, dtype=np.float64)
+    values = _loop_transfer(plant, timing, kp, ki, kd, w)
+    mag, angle = np.abs(values), np.angle(values)
+    # unwrapped phase: the first point in (-2π, 0], then each step taken as the shortest turn
+    first = angle[0] if angle[0] <= 0.0 else angle[0] - 2.0 * math.pi
+    turn = np.diff(angle)
+    turn -= 2.0 * math.pi * np.rint(turn / (2.0 * math.pi))
+    unwrapped = np.cumsum(np.concatenate(([first], turn)))
+    u0, u1, m0, m1 = unwrapped[:-1], unwrapped[1:], mag[:-1], mag[1:]
+
     gain_up = gain_down = math.inf
-    phase_margin, crossover = 180.0, 0.0
-    previous: tuple[float, float, float, float] | None = None  # w, |L|, phase, unwrapped
-    for i in range(_SWEEP_POINTS):
-        w = w_lo * ratio**i
-        value = loop_transfer(plant, timing, kp, ki, kd, w)
-        mag, angle = abs(value), cmath.phase(value)
-        if previous is None:
-            unwrapped = angle if angle <= 0.0 else angle - 2.0 * math.pi
+    crossing = ((u0 + math.pi) * (u1 + math.pi) <= 0.0) & (u0 != u1)
+    for i in np.flatnonzero(crossing).tolist():
+        at = _interpolate(float(u0[i]), float(u1[i]), float(m0[i]), float(m1[i]), -math.pi)
+        if at < 1.0:
+            gain_up = min(gain_up, -20.0 * math.log10(at))
         else:
-            prev_w, prev_mag, prev_angle, prev_unwrapped = previous
-            unwrapped = prev_unwrapped + math.remainder(angle - prev_angle, 2.0 * math.pi)
-            if (prev_unwrapped + math.pi) * (unwrapped + math.pi) <= 0.0 \
-                    and prev_unwrapped != unwrapped:
-                at = _interpolate(prev_unwrapped, unwrapped, prev_mag, mag, -math.pi)
-                if at < 1.0:
-                    gain_up = min(gain_up, -20.0 * math.log10(at))
-                else:
-                    gain_down = min(gain_down, 20.0 * math.log10(at))
-            if prev_mag >= 1.0 > mag:
-                phase_at = _interpolate(prev_mag, mag, prev_unwrapped, unwrapped, 1.0)
-                phase_margin = math.degrees(phase_at) + 180.0
-                crossover = math.sqrt(prev_w * w)
-        previous = (w, mag, angle, unwrapped)
+            gain_down = min(gain_down, 20.0 * math.log10(at))
+    phase_margin, crossover = 180.0, 0.0
+    falls = np.flatnonzero((m0 >= 1.0) & (m1 < 1.0))
+    if falls.size:
+        i = int(falls[-1])  # the last fall through |L| = 1
+        phase_at = _interpolate(float(m0[i]), float(m1[i]), float(u0[i]), float(u1[i]), 1.0)
+        phase_margin = math.degrees(phase_at) + 180.0
+        crossover = math.sqrt(float(w[i]) * float(w[i + 1]))
     return Margins(gain_up, gain_down, phase_margin, crossover)
 
 

@@ -3,6 +3,7 @@ design's floor on the nominal model, and they hold where the gains of before did
 
 from __future__ import annotations
 
+import cmath
 import dataclasses
 import math
 
@@ -23,6 +24,7 @@ from service.assist.design import (
     axis_plants,
     gain_scales,
     loop_margins,
+    loop_transfer,
     reference_design,
 )
 from tests.assist.assist_loop import ROOT
@@ -78,6 +80,18 @@ def test_margins_fall_with_slower_sensing_and_the_stated_corner_is_still_stable(
     worse = loop_margins(_PLANTS["roll"], slow, *_defaults("roll"))
     assert worse.phase_margin_deg < nominal.phase_margin_deg - 20.0
     assert worse.gain_margin_db > 0.0 and worse.phase_margin_deg > 0.0
+
+
+@pytest.mark.parametrize("w_rad_s", [1e-3, 0.7, 12.0, math.pi / 0.02])
+def test_the_swept_loop_transfer_is_the_written_out_one(w_rad_s: float) -> None:
+    plant = AxisPlant(19.2, damping=3.0, stiffness=1.5, lag_s=0.05)
+    kp, ki, kd = 40.0, 6.0, 25.0
+    s = complex(0.0, w_rad_s)
+    c = kp + ki / s + kd * s / (1.0 + DEPTH_TIMING.rate_filter_s * s)
+    p = 1.0 / ((19.2 * s * s + 3.0 * s + 1.5) * (1.0 + 0.05 * s))
+    expected = c * p * cmath.exp(-s * DEPTH_TIMING.dead_time_s)
+    assert abs(loop_transfer(plant, DEPTH_TIMING, kp, ki, kd, w_rad_s) - expected) <= (
+        1e-12 * abs(expected))
 
 
 def test_a_pure_double_integrator_with_pd_has_the_textbook_phase_margin() -> None:
