@@ -6,8 +6,10 @@
 
 Each run boots a fresh SITL on the frame (``bluerov2.yaml`` for ``vectored``,
 ``bluerov2_heavy.yaml`` for ``vectored_6dof``), sets it up with ``setup-autopilot --apply``,
-then flies the manoeuvres of tests/sitl/assist_flights.py twice: with the daemon's DEPTH HOLD /
-STABILIZE, then with ArduSub's ALT_HOLD / STABILIZE. Real time: a run takes about four minutes.
+then flies the manoeuvres of tests/sitl/assist_flights.py three times: twice with the daemon's
+DEPTH HOLD / STABILIZE (one parameter file, the daemon restarted in between: a vehicle new to the
+assists, then the same vehicle once it has flown and they kept what it taught them), then with
+ArduSub's ALT_HOLD / STABILIZE. Real time: a run takes about seven minutes.
 Prints a table and writes bench/results/assist_sitl.json. With ``--traces DIR``, also
 DIR/<frame>-<run>-<pilot>.json: each manoeuvre's depth, attitude and outputs at 10 Hz, the
 daemon's status ``assist`` section at 2 Hz and its log, to read an oscillation from. Exits 2,
@@ -47,17 +49,18 @@ def _cell(value: object) -> str:
     return "-" if value is None else f"{value:.4f}" if isinstance(value, float) else str(value)
 
 
-def table(frame: str, run: int, ours: Figures, theirs: Figures) -> str:
+def table(frame: str, run: int, first: Figures, ours: Figures, theirs: Figures) -> str:
     lines = [f"frame {frame}, run {run}",
-             f"  {'figure':30} {'daemon':>10} {'ArduSub':>10} {'target':>8}"]
+             f"  {'figure':30} {'1st flight':>10} {'daemon':>10} {'ArduSub':>10} {'target':>8}"]
     for f in fields(Figures):
         if f.name in ("pilot", "notes", "log", "trace"):
             continue
         target = TARGETS.get(f.name)
-        lines.append(f"  {f.name:30} {_cell(getattr(ours, f.name)):>10} "
+        lines.append(f"  {f.name:30} {_cell(getattr(first, f.name)):>10} "
+                     f"{_cell(getattr(ours, f.name)):>10} "
                      f"{_cell(getattr(theirs, f.name)):>10} "
                      f"{'' if target is None else f'{target:g}':>8}")
-    for figures in (ours, theirs):
+    for figures in (first, ours, theirs):
         for note in figures.notes:
             lines.append(f"  note ({figures.pilot}): {note}")
         for line in figures.log:
@@ -97,23 +100,30 @@ def main() -> int:
                 work = Path(tmp)
                 (work / "sitl").mkdir()
                 (work / "daemon").mkdir()
+                first_rec: dict[str, Record] = {}
                 ours_rec: dict[str, Record] = {}
                 theirs_rec: dict[str, Record] = {}
                 keep = args.traces is not None
                 try:
                     with plant(work / "sitl", FRAMES[name]) as sitl:
+                        first, first_status = fly_daemon(sitl, FRAMES[name], work / "daemon",
+                                                         first_rec if keep else None)
                         ours, status = fly_daemon(sitl, FRAMES[name], work / "daemon",
                                                   ours_rec if keep else None)
                         theirs = fly_ardusub(sitl, FRAMES[name], theirs_rec if keep else None)
                 except pytest.skip.Exception as exc:
                     print(f"skipped: {exc}", file=sys.stderr)
                     return 2
-            print(table(name, run, ours, theirs), flush=True)
+            print(table(name, run, first, ours, theirs), flush=True)
             if args.traces is not None:
+                write_traces(args.traces / f"{name}-{run}-daemon-first.json", first_rec)
                 write_traces(args.traces / f"{name}-{run}-daemon.json", ours_rec)
                 write_traces(args.traces / f"{name}-{run}-ardusub.json", theirs_rec)
-            out.append({"frame": name, "run": run, "daemon": asdict(ours),
-                        "ardusub": asdict(theirs), "daemon_assist_status": status.get("assist"),
+            out.append({"frame": name, "run": run, "daemon_first_flight": asdict(first),
+                        "daemon": asdict(ours), "ardusub": asdict(theirs),
+                        "daemon_first_assist_status": first_status.get("assist"),
+                        "daemon_assist_status": status.get("assist"),
+                        "shortfalls_first_flight": shortfalls(first, theirs),
                         "shortfalls": shortfalls(ours, theirs)})
             RESULTS.parent.mkdir(parents=True, exist_ok=True)
             RESULTS.write_text(json.dumps(out, indent=2) + "\n")

@@ -7,9 +7,13 @@ its ``vectored`` frame with ``config/bluerov2.yaml`` and on ``vectored_6dof`` wi
 the daemon runs the shipped config (pilot gain 0.5, ArduSub's ``JS_GAIN_DEFAULT``). A pilot at
 20 Hz flies the manoeuvres of assist_flights.py through the daemon, then straight to ArduSub;
 both are measured on ArduSub's own telemetry (GLOBAL_POSITION_INT ``relative_alt``, ATTITUDE,
-SERVO_OUTPUT_RAW), every hold after a dive to 3 m. Each figure must meet the issue's target and
-trail ArduSub's own by no more than 2 cm / 1°. Real time: about five minutes per frame, flown
-once per frame (module fixture).
+SERVO_OUTPUT_RAW), every hold after a dive to 3 m. The daemon flies twice with one parameter
+file, restarted in between: a vehicle new to the assists, then the same vehicle once it has
+flown (what the first flight taught them is kept in ``AS_LRN_*``). On the second flight each
+figure must meet the issue's target and trail ArduSub's own by no more than 2 cm / 1°; on the
+first, every figure but the two that only a flight can teach (the tilt and the heading drift in
+full surge and sway: SITL's vehicle is not the vehicle file's). Real time: about seven minutes
+per frame, flown once per frame (module fixture).
 """
 
 from __future__ import annotations
@@ -34,23 +38,43 @@ from tests.sitl.assist_flights import (
 from tests.sitl.sitl_link import sitl_paths
 
 Flights = tuple[Figures, Figures, dict[str, Any]]
+#: What only a flight can teach the assists on a vehicle that is not its file (service.assist.
+#: coupling): the first flight's figures of these are reported, not held to the target.
+LEARNED = ("stabilize_tilt_deg", "stabilize_heading_drift_deg")
 
 
 @pytest.fixture(scope="module", params=list(FRAMES))
-def flights(request: pytest.FixtureRequest,
-            tmp_path_factory: pytest.TempPathFactory) -> Iterator[Flights]:
-    """The daemon's figures, ArduSub's, and the daemon's last status, for one frame."""
+def all_flights(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
+                ) -> Iterator[tuple[Figures, Flights]]:
+    """The daemon's first flight, and (its second flight, ArduSub's, the daemon's last status)
+    for one frame."""
     sitl_paths()  # skip, saying why, before anything starts
     frame = FRAMES[request.param]
     work = tmp_path_factory.mktemp(f"assist-{frame.model}")
     (work / "sitl").mkdir()
     (work / "daemon").mkdir()
     with plant(work / "sitl", frame) as sitl:
-        ours, status = fly_daemon(sitl, frame, work / "daemon")
+        first, _ = fly_daemon(sitl, frame, work / "daemon")
+        ours, status = fly_daemon(sitl, frame, work / "daemon")  # the same parameter file
         theirs = fly_ardusub(sitl, frame)
-    print(f"\n{frame.model}: daemon {asdict(ours)}\nArduSub {asdict(theirs)}\n"
-          f"daemon assist status {status.get('assist')}")
-    yield ours, theirs, status
+    print(f"\n{frame.model}: daemon, first flight {asdict(first)}\nsecond {asdict(ours)}\n"
+          f"ArduSub {asdict(theirs)}\ndaemon assist status {status.get('assist')}")
+    yield first, (ours, theirs, status)
+
+
+@pytest.fixture
+def flights(all_flights: tuple[Figures, Flights]) -> Flights:
+    """The daemon's second flight (the vehicle has flown once), ArduSub's, the status."""
+    return all_flights[1]
+
+
+@pytest.mark.parametrize("name", [n for n in TARGETS if n not in LEARNED])
+def test_a_first_flight_meets_what_needs_no_learning(all_flights: tuple[Figures, Flights],
+                                                     name: str) -> None:
+    first, (_, theirs, _) = all_flights
+    assert first.notes == [], first.notes
+    value = getattr(first, name)
+    assert value is not None and value <= TARGETS[name], (name, value, getattr(theirs, name))
 
 
 def test_daemon_stays_in_its_modes(flights: Flights) -> None:
