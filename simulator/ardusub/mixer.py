@@ -68,10 +68,11 @@ def _f32_sum(a: float, b: float, c: float) -> float:
     return float32(float32((0.0 + a) + b) + c)
 
 
-def _vectored(inputs: Sequence[float], raw_throttle: float,
-              factors: Sequence[Sequence[float]], coupling_k: float) -> list[float]:
+def _vectored(inputs: Sequence[float], factors: Sequence[Sequence[float]],
+              coupling_k: float) -> list[float]:
     roll, pitch, yaw, throttle, forward, lateral = inputs
-    limit = max(0.0, float32(1.0 - float32(coupling_k * abs(raw_throttle))))
+    # float32 k times the float32 throttle: the double product is exact, so one rounding
+    limit = max(0.0, float32(1.0 - float32(float32(coupling_k) * abs(throttle))))
     out = []
     for (f_r, f_p, f_y, f_t, f_f, f_l), direction in zip(factors, _COUPLING_DIRECTION,
                                                          strict=False):
@@ -131,7 +132,7 @@ def _thrusts(inputs: PilotInputs, frame: int, acro_yaw_p: float, coupling_k: flo
     scaled = (float32(inputs.roll), float32(inputs.pitch), float32(inputs.yaw * yaw_scale),
               float32(inputs.throttle), float32(inputs.forward), float32(inputs.lateral))
     if frame == FRAME_VECTORED:
-        thrust = _vectored(scaled, inputs.throttle, factors, coupling_k)
+        thrust = _vectored(scaled, factors, coupling_k)
     else:
         thrust = _vectored_6dof(scaled, factors)
     return [min(max(float32(direction * value), -1.0), 1.0)

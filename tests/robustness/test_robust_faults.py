@@ -64,39 +64,51 @@ def _read_lines(proc: subprocess.Popen[str], until_s: float, limit: int = 1 << 3
     return lines
 
 
-@pytest.mark.timeout(150)
+@pytest.mark.timeout(90)
 def test_sigkill_during_parameter_writes_child(tmp_path: Path, vehicle: Vehicle) -> None:
     rng = random.Random(20_201)
     params = tmp_path / "params.json"
     in_flight = acked_exact = stale_temps = no_ack = 0
     previous = (1.0, 2**20)  # defaults: SCALE_Y 1, SCALE_X 1
-    for cycle in range(1, CHILD_KILLS + 1):
-        proc = subprocess.Popen(
-            [sys.executable, str(WRITER), str(params), str(cycle)],
-            cwd=REPO_ROOT, stdout=subprocess.PIPE, text=True, bufsize=1,
-        )  # fmt: skip
-        lines = _read_lines(proc, time.monotonic() + 10.0, limit=1)
-        assert lines == ["ready"], f"cycle {cycle}: {lines}"  # it loaded the previous file
-        kill_at = time.monotonic() + rng.uniform(0.005, 0.08)
-        lines = _read_lines(proc, kill_at)
-        os.kill(proc.pid, signal.SIGKILL)
-        assert proc.stdout is not None
-        lines += [line.strip() for line in proc.stdout.read().splitlines()]
-        proc.wait(5)
-        assert proc.returncode == -signal.SIGKILL
-        acks = [int(line.split()[1]) for line in lines if line.startswith("ack ")]
-        stale_temps += len(list(tmp_path.glob(".params.json.*.tmp")))
-        data = json.loads(params.read_text()) if params.exists() else {}  # complete JSON
-        registry = _real_registry(tmp_path, params, vehicle)  # and valid for the daemon
-        state = (registry.get("SCALE_Y"), round(registry.get("SCALE_X") * 2**20))
-        if acks:
-            assert state in ((cycle / 1024, acks[-1]), (cycle / 1024, acks[-1] + 1)), data
-            acked_exact += state[1] == acks[-1]
-            in_flight += state[1] == acks[-1] + 1
-        else:  # killed before its first acknowledgement: the old file, or the first write
-            assert state in (previous, (cycle / 1024, 1)), (cycle, previous, data)
-            no_ack += 1
-        previous = state
+    writer = subprocess.Popen(
+        [sys.executable, str(WRITER), str(params)],
+        cwd=REPO_ROOT, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, bufsize=1,
+    )  # fmt: skip
+    assert writer.stdin is not None and writer.stdout is not None
+    try:
+        for cycle in range(1, CHILD_KILLS + 1):
+            writer.stdin.write(f"{cycle}\n")
+            writer.stdin.flush()
+            lines = _read_lines(writer, time.monotonic() + 10.0, limit=1)
+            # it loaded the previous file
+            assert len(lines) == 1 and lines[0].startswith("ready "), f"cycle {cycle}: {lines}"
+            pid = int(lines[0].split()[1])
+            kill_at = time.monotonic() + rng.uniform(0.005, 0.08)
+            lines = _read_lines(writer, kill_at)
+            os.kill(pid, signal.SIGKILL)
+            while not (line := writer.stdout.readline().strip()).startswith("exit "):
+                assert line, f"cycle {cycle}: the writer's parent ended"
+                lines.append(line)
+            assert int(line.split()[1]) == -signal.SIGKILL, f"cycle {cycle}: {line}"
+            acks = [int(line.split()[1]) for line in lines if line.startswith("ack ")]
+            stale_temps += len(list(tmp_path.glob(".params.json.*.tmp")))
+            data = json.loads(params.read_text()) if params.exists() else {}  # complete JSON
+            registry = _real_registry(tmp_path, params, vehicle)  # and valid for the daemon
+            state = (registry.get("SCALE_Y"), round(registry.get("SCALE_X") * 2**20))
+            if acks:
+                assert state in ((cycle / 1024, acks[-1]), (cycle / 1024, acks[-1] + 1)), data
+                acked_exact += state[1] == acks[-1]
+                in_flight += state[1] == acks[-1] + 1
+            else:  # killed before its first acknowledgement: the old file, or the first write
+                assert state in (previous, (cycle / 1024, 1)), (cycle, previous, data)
+                no_ack += 1
+            previous = state
+        writer.stdin.close()
+        assert writer.wait(10) == 0
+    finally:
+        if writer.poll() is None:
+            writer.kill()
+            writer.wait(5)
     print(
         f"child: {CHILD_KILLS} SIGKILLs, file held the last ack {acked_exact} times, the write "
         f"in flight {in_flight} times, {no_ack} kills before the first ack; "

@@ -12,6 +12,7 @@ from allocator import DirectionPolicy, Distribution, Feasibility, load_vehicle
 from service.assist import GUARD_PARAMS, PARAM_IDS
 from service.config.daemon_config import load_service_config
 from service.daemon.control import ThrustControl
+from service.params.assist_params import LEARNED_IDS
 from service.params.registry import ParameterRegistry, ParamSpec
 from service.params.table import (
     Effect,
@@ -38,9 +39,10 @@ def test_names_fit_mavlink_and_defaults(registry: ParameterRegistry) -> None:
     names = registry.names()
     assert all(len(n) <= 16 for n in names)
     # the allocator, scales, slew limits, pilot/failsafe/output, the pilot gain's four, battery,
-    # per thruster; then the assists' mode, gains and oscillation guard
-    assert len(names) == 4 + 6 + 6 + 8 + 4 + 3 + 4 * 6 + 1 + len(PARAM_IDS) + len(GUARD_PARAMS)
-    assert "AS_MODE" in names and set(PARAM_IDS.values()) <= set(names)
+    # per thruster; then the assists' mode, gains, oscillation guard and what they learned
+    assert len(names) == (4 + 6 + 6 + 8 + 4 + 3 + 4 * 6 + 1 + len(PARAM_IDS) + len(GUARD_PARAMS)
+                          + len(LEARNED_IDS))
+    assert "AS_MODE" in names and set(PARAM_IDS.values()) | LEARNED_IDS <= set(names)
     assert {p.param_id for p in GUARD_PARAMS.values()} <= set(names)
     values = registry.snapshot()
     assert values["ALLOC_FEAS"] == 2 and values["ALLOC_DIST"] == 1
