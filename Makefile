@@ -58,11 +58,12 @@ run: $(STAMP)
 # a core (the closed-loop flights run on simulated time, tests/support/simstack.py). An idle
 # worker takes tests queued for a busy one (worksteal), so they finish together. The few tests
 # that bound the CPU a piece of code takes (marker `alone`) run afterwards, by themselves.
+# Each phase lists its slowest tests: where the suite's time goes, in every CI log.
 test: $(STAMP) broker browser
 	$(BIN)/ruff check allocator mavlink_bridge service simulator demo tests bench
 	$(BIN)/mypy
-	$(BIN)/python -m pytest -q -n 4 --dist worksteal -m "not alone"
-	$(BIN)/python -m pytest -q -m alone
+	$(BIN)/python -m pytest -q -n 4 --dist worksteal -m "not alone" --durations=25
+	$(BIN)/python -m pytest -q -m alone --durations=10
 
 # The inner loop: lint, types, and the unit and property tests that open no socket and start no
 # process (tests/support/no_io.py makes one that does fail, and lists those it deselects), in

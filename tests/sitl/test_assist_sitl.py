@@ -41,6 +41,9 @@ Flights = tuple[Figures, Figures, dict[str, Any]]
 #: What only a flight can teach the assists on a vehicle that is not its file (service.assist.
 #: coupling): the first flight's figures of these are reported, not held to the target.
 LEARNED = ("stabilize_tilt_deg", "stabilize_heading_drift_deg")
+# the first test of a frame flies its three flights in its fixture: about seven minutes of
+# real time, beyond the suite's default of 300 s
+pytestmark = pytest.mark.timeout(900)
 
 
 @pytest.fixture(scope="module", params=list(FRAMES))
