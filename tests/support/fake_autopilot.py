@@ -30,7 +30,7 @@ from typing import Any
 from pymavlink.dialects.v20 import common as mavlink2
 
 from service.autopilot.script import SCRIPT_VERSION
-from tests.support.procs import MavPeer
+from tests.support.procs import MavPeer, receive_stamped
 
 __all__ = ["PASSTHROUGH_SETUP", "SCRIPT_SETUP", "SERVO_SETUP", "ArduSubBehaviour", "FakeArduSub",
            "SensorFeed", "script_version", "sensor_messages"]
@@ -138,7 +138,7 @@ class FakeArduSub(ArduSubBehaviour, MavPeer):
                  remote: tuple[str, int] | None = None) -> None:
         MavPeer.__init__(self, system=1, component=1, remote=remote)
         self._init_ardusub(params, heartbeat_s, arm_result)
-        self._queue: queue.Queue[Any] = queue.Queue()
+        self._queue: queue.Queue[tuple[float, Any]] = queue.Queue()
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._serve, name="fake-ardusub", daemon=True)
@@ -166,10 +166,15 @@ class FakeArduSub(ArduSubBehaviour, MavPeer):
             return frame
 
     def _read(self, timeout_s: float) -> list[Any]:
+        return self.read_stamped(timeout_s)[1]
+
+    def read_stamped(self, timeout_s: float) -> tuple[float, list[Any]]:
+        """The next message the server thread received, and when the kernel received it."""
         try:
-            return [self._queue.get(timeout=max(timeout_s, 0.001))]
+            arrived_s, msg = self._queue.get(timeout=max(timeout_s, 0.001))
         except queue.Empty:
-            return []
+            return time.monotonic(), []
+        return arrived_s, [msg]
 
     def _serve(self) -> None:
         next_beat = 0.0
@@ -184,7 +189,7 @@ class FakeArduSub(ArduSubBehaviour, MavPeer):
                 with contextlib.suppress(OSError):  # closed by the test: the autopilot is gone
                     self.send(self.heartbeat_message())
             try:
-                data, addr = sock.recvfrom(65535)
+                arrived_s, data, addr = receive_stamped(sock)
             except (TimeoutError, BlockingIOError):
                 continue
             except OSError:  # closed: wait for a new socket or the end
@@ -196,7 +201,7 @@ class FakeArduSub(ArduSubBehaviour, MavPeer):
                     continue
                 if self.alive:
                     self._answer(msg)
-                self._queue.put(msg)
+                self._queue.put((arrived_s, msg))
 
 
 SENSOR_PERIOD_S = 0.04  # 25 Hz

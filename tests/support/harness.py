@@ -144,7 +144,8 @@ def _pwm(msg: Any) -> tuple[int, ...]:
 
 @dataclass
 class OutputRecorder:
-    """Records every RC_CHANNELS_OVERRIDE the autopilot peer receives, in a thread."""
+    """Records every RC_CHANNELS_OVERRIDE the autopilot peer receives, in a thread, at the time
+    the kernel received it."""
 
     peer: MavPeer
     samples: list[tuple[float, tuple[int, ...]]] = field(default_factory=list)
@@ -163,11 +164,12 @@ class OutputRecorder:
 
     def _run(self) -> None:
         while not self._stop.is_set():
-            msgs = self.peer.read_datagram(0.05)
-            now = time.monotonic()  # per datagram: rates and gaps to the millisecond
+            # the kernel's receive time of each datagram: rates and gaps of what the daemon
+            # sent, to the millisecond, however long this thread waited for a CPU or the GIL
+            arrived_s, msgs = self.peer.read_stamped(0.05)
             for msg in msgs:
                 if msg.get_type() == "RC_CHANNELS_OVERRIDE":
-                    self.samples.append((now, _pwm(msg)))
+                    self.samples.append((arrived_s, _pwm(msg)))
 
     def between(self, t0: float, t1: float) -> list[tuple[float, tuple[int, ...]]]:
         """Samples received in [t0, t1]."""

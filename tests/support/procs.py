@@ -38,9 +38,11 @@ full name)::
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import socket
+import struct
 import subprocess
 import threading
 import time
@@ -192,6 +194,25 @@ def running_daemon(directory: Path, **kwargs: Any) -> Iterator[DaemonProcess]:
         daemon.stop()
 
 
+# Linux's SO_TIMESTAMPNS (the same number on x86 and the generic ABI of arm64): the kernel
+# stamps each datagram with its receive time (the socket module does not name it)
+_SO_TIMESTAMPNS = 35
+
+
+def receive_stamped(sock: socket.socket) -> tuple[float, bytes, tuple[str, int]]:
+    """One datagram from `sock` (its timeout applies) and when the kernel received it, on the
+    monotonic clock; the time of the read where the kernel gives no stamp (not Linux)."""
+    with contextlib.suppress(OSError):  # idempotent; not Linux: the read's time is the stamp
+        sock.setsockopt(socket.SOL_SOCKET, _SO_TIMESTAMPNS, 1)
+    data, ancillary, _, addr = sock.recvmsg(65535, 64)
+    now_s, wall_s = time.monotonic(), time.time()
+    for level, kind, payload in ancillary:
+        if level == socket.SOL_SOCKET and kind == _SO_TIMESTAMPNS and len(payload) >= 16:
+            sec, nsec = struct.unpack_from("qq", payload)  # struct timespec, wall clock
+            return now_s - max(0.0, wall_s - (sec + nsec * 1e-9)), data, addr
+    return now_s, data, addr
+
+
 class MavPeer:
     """A MAVLink 2 peer on a UDP socket bound to 127.0.0.1 (ground station or autopilot)."""
 
@@ -266,6 +287,17 @@ class MavPeer:
         except (TimeoutError, BlockingIOError):
             return []
         return self._parse(data, addr)
+
+    def read_stamped(self, timeout_s: float) -> tuple[float, list[Any]]:
+        """The valid messages of the next datagram and when the kernel received it (monotonic
+        s), so that a reader the machine kept waiting still sees when each datagram came.
+        ([] and now if nothing came.)"""
+        self.sock.settimeout(max(timeout_s, 0.001))
+        try:
+            arrived_s, data, addr = receive_stamped(self.sock)
+        except (TimeoutError, BlockingIOError):
+            return time.monotonic(), []
+        return arrived_s, self._parse(data, addr)
 
     def _parse(self, data: bytes, addr: tuple[str, int]) -> list[Any]:
         self.last_sender = addr

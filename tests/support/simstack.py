@@ -268,6 +268,11 @@ class SimPeer(MavPeer):
         """Send one raw datagram."""
         self._socket.sendto(data, self._target())
 
+    def read_stamped(self, timeout_s: float) -> tuple[float, list[Any]]:
+        """The next datagram's messages, stamped with the simulated time they were read."""
+        msgs = self._read(timeout_s)
+        return self.now(), msgs
+
     def _read(self, timeout_s: float) -> list[Any]:
         if not self._inbox:
             self._stack.run_until(lambda: bool(self._inbox), max(timeout_s, 0.001))
