@@ -129,10 +129,12 @@ def _balance_samples(est: YawBalance, balance: float, trim_n: float, n: int,
 def test_the_balance_converges_and_keeps_the_yaw_trim_apart(balance: float, trim_n: float,
                                                             seed: int) -> None:
     est = YawBalance(time_constant_s=30.0)
-    _balance_samples(est, balance, trim_n, 500, np.random.default_rng(seed))
+    # one horizon of steady heading (30 s at 50 Hz): after 10 s the start's prior at 0 still
+    # holds a balance of 0.4 about 0.015 short
+    _balance_samples(est, balance, trim_n, 1500, np.random.default_rng(seed))
     assert est.balance == pytest.approx(balance, abs=0.015)
     assert est.feed_forward(4.0) == pytest.approx(-est.balance * 4.0)
-    assert est.samples == 500
+    assert est.samples == 1500
 
 
 def test_a_yaw_trim_alone_is_no_balance_and_the_balance_is_bounded_seeded_and_off() -> None:

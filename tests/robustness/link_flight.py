@@ -68,9 +68,12 @@ class LevelPilot:
         while not self._stop.is_set():
             i = len(self.sent_s)
             x = self.fixed_level if self.fixed_level is not None else LEVELS[i % len(LEVELS)]
+            # the time before the send: the recorder stamps an output with the kernel's
+            # receive time, which may come before this thread runs again
+            sent_s = time.monotonic()
             self.peer.send(self.peer.mav.manual_control_encode(1, x, 0, 500, 0, 0))
-            self.sent_s.append(time.monotonic())
-            if self.sent_s[-1] >= next_beat_s:
+            self.sent_s.append(sent_s)
+            if sent_s >= next_beat_s:
                 next_beat_s += 1.0
                 self.peer.send(self.peer.mav.heartbeat_encode(6, 8, 0, 0, 4))
             next_s += period_s
