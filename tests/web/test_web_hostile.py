@@ -34,13 +34,12 @@ class _Recorder(OutputRecorder):
 
     def _run(self) -> None:
         while not self._stop.is_set():
-            msgs = self.peer.read_datagram(0.05)
-            now = time.monotonic()
+            arrived_s, msgs = self.peer.read_stamped(0.05)  # the kernel's receive time
             for msg in msgs:
                 self.senders.add((msg.get_srcSystem(), msg.get_srcComponent()))
                 if msg.get_type() == "RC_CHANNELS_OVERRIDE":
-                    self.samples.append((now, tuple(int(getattr(msg, f"chan{c}_raw"))
-                                                    for c in range(1, 7))))
+                    self.samples.append((arrived_s, tuple(int(getattr(msg, f"chan{c}_raw"))
+                                                          for c in range(1, 7))))
 
 
 def _request(url: str, body: bytes | None = None,
@@ -143,8 +142,9 @@ def test_bad_input_gets_an_answer_and_no_output_gap(
     attack_gap_s = outputs.max_gap_s(t1, t2)
     pwms = {pwm for _, pwm in outputs.between(t0 + 0.5, t2)}
     assert len(pwms) == 1, pwms  # the pilot's command throughout: nothing else went out
-    # the recorder dates frames as this (busy) test process reads them: its baseline shows
-    # that jitter; the page's load must add no gap of one output period to it
+    # the recorder dates frames by the kernel's receive stamps (OutputRecorder), so neither
+    # window borrows frames this busy process read late; the page's load must add no gap of
+    # one output period to the baseline's
     assert attack_gap_s < baseline_gap_s + _PERIOD_S, (baseline_gap_s, attack_gap_s)
     baseline_hz, attack_hz = outputs.rate_hz(t0, t1), outputs.rate_hz(t1, t2)
     assert attack_hz >= 0.95 * baseline_hz, (baseline_hz, attack_hz)
