@@ -103,23 +103,30 @@ def _saturated(flight: Flight, vehicle_bounds: tuple[float, float]) -> int:
                if np.any(s.thrust_n >= high - 0.5) or np.any(s.thrust_n <= low + 0.5))
 
 
+def _armed_in(stack: SimStack, mode: int) -> tuple[Any, int]:
+    """A ground station that armed the daemon and set ``mode`` (retried: the telemetry the
+    mode needs arrives once the daemon has asked for it); the peer and the thruster count."""
+    assert stack.daemon is not None
+    n = stack.daemon.vehicle.n_thrusters
+    gcs = stack.peer(system=255, component=190, remote=stack.gcs_address)
+    gcs.send(gcs.mav.heartbeat_encode(6, 8, 0, 0, 4))
+    stack.wait_preflight()
+    arm(gcs)
+    fly(gcs, n, NEUTRAL, 1.0)
+    for _ in range(20):
+        result, texts = set_mode(gcs, mode)
+        if result == 0:
+            break
+    assert result == 0, texts
+    return gcs, n
+
+
 @pytest.mark.parametrize("name", list(MEMBERS))
 def test_the_assists_hold_through_the_daemon_on_a_plant_they_were_not_tuned_on(
         name: str, tmp_path: Path) -> None:
     stack = _start(MEMBERS[name], tmp_path)
     try:
-        assert stack.daemon is not None
-        n = stack.daemon.vehicle.n_thrusters
-        gcs = stack.peer(system=255, component=190, remote=stack.gcs_address)
-        gcs.send(gcs.mav.heartbeat_encode(6, 8, 0, 0, 4))
-        stack.wait_preflight()
-        arm(gcs)
-        fly(gcs, n, NEUTRAL, 1.0)
-        for _ in range(20):  # the depth stream arrives once the daemon has asked for it
-            result, texts = set_mode(gcs, DEPTH_HOLD)
-            if result == 0:
-                break
-        assert result == 0, texts
+        gcs, n = _armed_in(stack, DEPTH_HOLD)
         fly(gcs, n, NEUTRAL, 4.0)
         target = stack.status()["assist"]["depth_target_m"]
         hold = fly(gcs, n, NEUTRAL, 8.0)
@@ -157,18 +164,7 @@ def test_the_assists_hold_through_the_daemon_on_a_plant_they_were_not_tuned_on(
 def _diagonal_flight(stack: SimStack) -> tuple[float, dict[str, Any]]:
     """Armed, STABILIZE, 6 s of full surge and sway: the heading's largest drift (deg) from
     where it was held, and the status after."""
-    assert stack.daemon is not None
-    n = stack.daemon.vehicle.n_thrusters
-    gcs = stack.peer(system=255, component=190, remote=stack.gcs_address)
-    gcs.send(gcs.mav.heartbeat_encode(6, 8, 0, 0, 4))
-    stack.wait_preflight()
-    arm(gcs)
-    fly(gcs, n, NEUTRAL, 1.0)
-    for _ in range(20):  # the attitude stream arrives once the daemon has asked for it
-        result, texts = set_mode(gcs, STABILIZE)
-        if result == 0:
-            break
-    assert result == 0, texts
+    gcs, n = _armed_in(stack, STABILIZE)
     held = fly(gcs, n, NEUTRAL, 3.0).states[-1].eta[5]
     run = fly(gcs, n, (1000, 1000, 500, 0), 6.0)
     drift = max(abs(math.remainder(s.eta[5] - held, math.tau)) for s in run.states)
